@@ -1,0 +1,53 @@
+# cabletouch — set-up and the two commands of the README.
+#   make run    set up (if needed) and run a full reconstruction in the simulated cell
+#   make test   set up (if needed), lint and run the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.cabletouch-installed
+APT_PACKAGES := libusb-1.0-0 graphviz
+
+.PHONY: setup system-deps run test lint bench bench-quick clean
+
+setup: system-deps $(STAMP)
+
+# open3d will not import without libusb; graph rendering (svg/png) needs graphviz's dot.
+system-deps:
+	@missing=""; \
+	ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || missing="$$missing libusb-1.0-0"; \
+	command -v dot >/dev/null 2>&1 || missing="$$missing graphviz"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing system packages:$$missing"; \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
+	  else \
+	    echo "missing system packages:$$missing"; \
+	    echo "run:  sudo apt-get update && sudo apt-get install -y$$missing"; \
+	    exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+run: setup
+	$(BIN)/cabletouch run
+
+test: setup
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
+
+bench: setup
+	$(BIN)/cabletouch bench
+
+bench-quick: setup
+	$(BIN)/cabletouch bench --quick
+
+clean:
+	rm -rf $(VENV) build *.egg-info

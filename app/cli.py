@@ -1,0 +1,100 @@
+"""The ``cabletouch`` command line.
+
+Exit statuses: 0 the job was done, 1 the job failed (the reason is printed),
+2 bad input (a configuration key, a file, an argument: named in one line, no
+traceback), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from app.config import ConfigError, dump_config, load_config
+
+log = logging.getLogger(__name__)
+
+# Sub-command modules: each exposes register(subparsers).
+_COMMAND_MODULES = (
+    "app.cli_run",
+    "app.cli_scene",
+    "app.cli_perceive",
+    "app.cli_tactile",
+    "app.cli_tree",
+    "app.cli_report",
+    "app.cli_bench",
+)
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+def _config_show(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    sys.stdout.write(dump_config(cfg))
+    return 0
+
+
+def _config_check(args: argparse.Namespace) -> int:
+    cfg = load_config(args.file)
+    print(f"{args.file}: ok (cell {cfg.name!r}, mode {cfg.parameters.mode}, digest {cfg.digest()})")
+    return 0
+
+
+def _register_config(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("config", help="show or check a cell configuration")
+    csub = p.add_subparsers(dest="config_cmd", required=True)
+    show = csub.add_parser("show", help="print the effective configuration")
+    show.add_argument("--config", default=None, help="cell YAML (default: config/cell.sim.yaml)")
+    show.set_defaults(func=_config_show)
+    check = csub.add_parser("check", help="validate a configuration file")
+    check.add_argument("file")
+    check.set_defaults(func=_config_check)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cabletouch",
+        description="Visuo-tactile reconstruction of cables (simulated cell by default).",
+    )
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    verbosity.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _register_config(sub)
+    for name in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name != name:
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def _setup_logging(verbose: bool, quiet: bool) -> None:
+    level = logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", force=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _setup_logging(args.verbose, args.quiet)
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, UsageError, FileNotFoundError) as err:
+        print(f"cabletouch: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cabletouch: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

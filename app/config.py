@@ -1,0 +1,253 @@
+"""The cell configuration: a typed, validated schema loaded from YAML.
+
+One file per cell (``config/cell.sim.yaml`` is the default,
+``config/cell.real.yaml`` describes the paper's hardware). Unknown keys, wrong
+types and out-of-range values raise :class:`ConfigError` whose message names
+the key path and what is allowed, e.g.::
+
+    cell.sim.yaml: parameters.d_min: Input should be greater than 0 (got -0.01)
+
+The defaults of ``parameters`` are the seed paper's table. Calibration
+(hand-eye, pad offset, tactile volts -> metres) is data here, never constants
+in code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+CONFIG_DIR = Path(__file__).resolve().parent / "defaults"
+DEFAULT_CONFIG = CONFIG_DIR / "cell.sim.yaml"
+
+PositiveM = Annotated[float, Field(gt=0.0, le=1.0)]
+
+
+class ConfigError(ValueError):
+    """A configuration file that does not validate; the message names the key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Parameters(_Strict):
+    """The seed's parameter table (Tab. I) and the method's mode."""
+
+    mode: Literal["paper", "default"] = "default"
+    d_min: PositiveM = 0.015
+    d_m: PositiveM = 0.020
+    t_P: PositiveM = 0.008
+    t_H: PositiveM = 0.0011
+    delta_y: PositiveM = 0.010
+    delta_z: PositiveM = 0.0015
+    theta_deg: Annotated[float, Field(gt=0.0, lt=180.0)] = 15.0
+
+    @property
+    def theta(self) -> float:
+        return math.radians(self.theta_deg)
+
+
+class Exploration(_Strict):
+    """Choices where the seed is silent (see behaviours/ and perception/exploration.py)."""
+
+    safe_height_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.02
+    max_steps_per_endpoint: Annotated[int, Field(ge=1, le=500)] = 40
+    rotation_cone_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 60.0
+    touch_threshold_m: Annotated[float, Field(gt=0.0, le=0.005)] = 0.0002
+    descent_speed_m_s: Annotated[float, Field(gt=0.0, le=0.1)] = 0.02
+    max_descent_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.04
+    touch_retries: Annotated[int, Field(ge=0, le=10)] = 2
+
+
+class Pose(_Strict):
+    """A rigid transform as translation (m) and roll-pitch-yaw (deg, XYZ fixed axes)."""
+
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def matrix(self) -> np.ndarray:
+        r, p, y = (math.radians(a) for a in self.rpy_deg)
+        cr, sr = math.cos(r), math.sin(r)
+        cp, sp = math.cos(p), math.sin(p)
+        cy, sy = math.cos(y), math.sin(y)
+        T = np.eye(4)
+        T[:3, :3] = [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+        T[:3, 3] = self.xyz
+        return T
+
+
+class CameraConfig(_Strict):
+    backend: Literal["sim", "real"] = "sim"
+    width: Annotated[int, Field(ge=64, le=4096)] = 1280
+    height: Annotated[int, Field(ge=48, le=4096)] = 720
+    depth_width: Annotated[int, Field(ge=64, le=4096)] = 848
+    depth_height: Annotated[int, Field(ge=48, le=4096)] = 480
+    fps: Annotated[int, Field(ge=1, le=90)] = 30
+    serial: str | None = None
+    warmup_frames: Annotated[int, Field(ge=0, le=300)] = 10
+
+
+class ArmConfig(_Strict):
+    backend: Literal["sim", "real"] = "sim"
+    host: str = "192.168.255.1"
+    motion_port: Annotated[int, Field(ge=1, le=65535)] = 50240
+    state_port: Annotated[int, Field(ge=1, le=65535)] = 50241
+    byte_order: Literal["little", "big"] = "little"
+    home_q: tuple[float, float, float, float, float, float, float] | None = None
+    acceleration_limit: Annotated[float, Field(gt=0.0, le=50.0)] = 3.0
+    jerk_limit: Annotated[float, Field(gt=0.0, le=1000.0)] = 30.0
+    control_period_s: Annotated[float, Field(gt=0.0, le=0.05)] = 0.001
+    connect_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 5.0
+
+
+class TactileConfig(_Strict):
+    backend: Literal["sim", "real", "emulated-serial"] = "sim"
+    port: str = "/dev/ttyUSB0"
+    baud: Annotated[int, Field(ge=9600, le=4_000_000)] = 1_000_000
+    rows: Annotated[int, Field(ge=1, le=32)] = 6
+    cols: Annotated[int, Field(ge=1, le=32)] = 2
+    poll_rate_hz: Annotated[float, Field(gt=0.0, le=2000.0)] = 1000.0
+    frame_timeout_s: Annotated[float, Field(gt=0.0, le=2.0)] = 0.005
+    glitch_threshold_v: Annotated[float, Field(gt=0.0, le=3.3)] = 0.05
+    pitch_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.004
+
+
+class TactileCalibration(_Strict):
+    """Per-taxel linear map volts -> deformation: d = gain * (bias - volts) + offset."""
+
+    gain_m_per_V: float | list[float] = 0.002
+    offset_m: float | list[float] = 0.0
+
+    @field_validator("gain_m_per_V", "offset_m")
+    @classmethod
+    def _finite(cls, v: float | list[float]) -> float | list[float]:
+        vals = v if isinstance(v, list) else [v]
+        if not all(math.isfinite(x) for x in vals):
+            raise ValueError("must be finite numbers")
+        return v
+
+
+class Calibration(_Strict):
+    flange_T_camera: Pose = Pose()
+    flange_T_pad: Pose = Pose()
+    tactile: TactileCalibration = TactileCalibration()
+
+
+class Workspace(_Strict):
+    min: tuple[float, float, float] = (0.15, -0.35, 0.0)
+    max: tuple[float, float, float] = (0.70, 0.35, 0.80)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Workspace:
+        if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
+            raise ValueError(f"min {self.min} must be below max {self.max} on every axis")
+        return self
+
+
+class Safety(_Strict):
+    workspace: Workspace = Workspace()
+    max_depth_below_plane_m: Annotated[float, Field(ge=0.0, le=0.05)] = 0.004
+    max_pad_deformation_m: Annotated[float, Field(gt=0.0, le=0.01)] = 0.0025
+    velocity_scaling: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
+    joint_margin_deg: Annotated[float, Field(ge=0.0, le=20.0)] = 2.0
+
+
+class PerceptionConfig(_Strict):
+    segmentation: Literal["classical", "foundation"] = "classical"
+    model_dir: str = "models"
+    providers: list[str] = ["CPUExecutionProvider"]
+    prompt: str = "shelf and cables"
+
+
+class SimConfig(_Strict):
+    """Settings of the simulated cell only."""
+
+    calibration_error_m: Annotated[float, Field(ge=0.0, le=0.05)] = 0.001
+    calibration_error_deg: Annotated[float, Field(ge=0.0, le=10.0)] = 0.3
+    seed: int = 0
+
+
+class RunConfig(_Strict):
+    tick_period_s: Annotated[float, Field(gt=0.0, le=1.0)] = 0.02
+    max_robot_time_s: Annotated[float, Field(gt=0.0)] = 3600.0
+    out_dir: str = "runs"
+
+
+class CellConfig(_Strict):
+    """The whole cell."""
+
+    name: str = "sim"
+    parameters: Parameters = Parameters()
+    exploration: Exploration = Exploration()
+    camera: CameraConfig = CameraConfig()
+    arm: ArmConfig = ArmConfig()
+    tactile: TactileConfig = TactileConfig()
+    calibration: Calibration = Calibration()
+    safety: Safety = Safety()
+    perception: PerceptionConfig = PerceptionConfig()
+    sim: SimConfig = SimConfig()
+    run: RunConfig = RunConfig()
+
+    def with_overrides(self, **sections: dict[str, Any]) -> CellConfig:
+        """A copy with some fields of some sections replaced, validated again."""
+        data = self.model_dump()
+        for section, fields in sections.items():
+            data[section] = {**data[section], **fields}
+        return validate_config(data, source="<override>")
+
+    def digest(self) -> str:
+        """A short hash of the effective configuration (for reports)."""
+        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:12]
+
+
+def _format_errors(err: ValidationError, source: str) -> str:
+    lines = []
+    for e in err.errors():
+        path = ".".join(str(p) for p in e["loc"]) or "<root>"
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        got = e.get("input")
+        got_s = "" if isinstance(got, dict) or e["type"] == "extra_forbidden" else f" (got {got!r})"
+        lines.append(f"{source}: {path}: {msg}{got_s}")
+    return "\n".join(lines)
+
+
+def validate_config(data: Any, source: str = "<config>") -> CellConfig:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
+    try:
+        return CellConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_errors(err, source)) from None
+
+
+def load_config(path: str | Path | None = None) -> CellConfig:
+    """Load and validate a cell configuration (the simulated cell by default)."""
+    p = Path(path) if path is not None else DEFAULT_CONFIG
+    if not p.is_file():
+        raise ConfigError(f"configuration file not found: {p}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{p.name}: not valid YAML: {err}") from None
+    return validate_config(data, source=p.name)
+
+
+def dump_config(cfg: CellConfig) -> str:
+    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)

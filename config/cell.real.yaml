@@ -1,0 +1,63 @@
+# The paper's cell: Motoman SIA5F on an FS100, RealSense D435i, SUNTouch 6 x 2 at 1 kHz.
+# Calibration values are those of the laboratory's mount: re-measure on your cell.
+name: real
+
+parameters:
+  mode: default
+  d_min: 0.015
+  d_m: 0.020
+  t_P: 0.008
+  t_H: 0.0011
+  delta_y: 0.010
+  delta_z: 0.0015
+  theta_deg: 15
+
+camera:
+  backend: real
+  width: 1280
+  height: 720
+  depth_width: 848
+  depth_height: 480
+  fps: 30
+  warmup_frames: 30
+
+arm:
+  backend: real
+  host: 192.168.255.1
+  motion_port: 50240
+  state_port: 50241
+  byte_order: big             # the FS100 swaps bytes relative to the DX100
+  acceleration_limit: 3.0
+  jerk_limit: 30.0
+  control_period_s: 0.001
+
+tactile:
+  backend: real
+  port: /dev/ttyUSB0
+  baud: 1000000
+  rows: 6
+  cols: 2
+  poll_rate_hz: 1000
+  pitch_m: 0.004
+
+calibration:
+  flange_T_camera: {xyz: [0.0, 0.05, 0.03], rpy_deg: [0.0, 0.0, 0.0]}
+  flange_T_pad: {xyz: [0.0, 0.0, 0.09], rpy_deg: [180.0, 0.0, 0.0]}
+  tactile: {gain_m_per_V: 0.002, offset_m: 0.0}
+
+safety:
+  workspace: {min: [0.15, -0.35, 0.0], max: [0.75, 0.35, 0.80]}
+  max_depth_below_plane_m: 0.003
+  max_pad_deformation_m: 0.0025
+  velocity_scaling: 0.1
+  joint_margin_deg: 5.0
+
+perception:
+  segmentation: foundation
+  model_dir: models
+  providers: [CUDAExecutionProvider, CPUExecutionProvider]
+  prompt: shelf and cables
+
+run:
+  tick_period_s: 0.02
+  out_dir: runs

@@ -1,0 +1,69 @@
+# The simulated cell: the default of every command.
+# Every key is documented in app/config.py; unknown keys are errors.
+name: sim
+
+# The seed paper's parameter table (Tab. I).
+parameters:
+  mode: default          # paper | default
+  d_min: 0.015           # m, stop when a new tactile point is this close to an endpoint
+  d_m: 0.020             # m, voxel edge of the downsampling
+  t_P: 0.008             # m, points closer than this are merged into their midpoint
+  t_H: 0.0011            # m, curvature indicator threshold (cable vs flat support)
+  delta_y: 0.010         # m, step along the cable between exploration points
+  delta_z: 0.0015        # m, descent step (paper mode)
+  theta_deg: 15          # deg, rotation of the search direction when nothing is felt
+
+# Where the seed is silent.
+exploration:
+  safe_height_m: 0.02        # pad height above the plane for lateral moves
+  max_steps_per_endpoint: 40
+  rotation_cone_deg: 60      # the rotation search never goes past this from the last direction
+  touch_threshold_m: 0.0002  # deformation that counts as "touched"
+  descent_speed_m_s: 0.02
+  max_descent_m: 0.04
+  touch_retries: 2
+
+camera:
+  backend: sim
+  width: 1280
+  height: 720
+
+arm:
+  backend: sim
+  acceleration_limit: 3.0    # rad/s^2 per joint
+  jerk_limit: 30.0           # rad/s^3 per joint
+  control_period_s: 0.001
+
+tactile:
+  backend: sim               # sim | emulated-serial | real
+  rows: 6
+  cols: 2
+  poll_rate_hz: 1000
+  pitch_m: 0.004
+
+calibration:
+  flange_T_camera: {xyz: [0.0, 0.05, 0.03], rpy_deg: [0.0, 0.0, 0.0]}
+  flange_T_pad: {xyz: [0.0, 0.0, 0.09], rpy_deg: [180.0, 0.0, 0.0]}
+  tactile: {gain_m_per_V: 0.002, offset_m: 0.0}
+
+safety:
+  workspace: {min: [0.15, -0.35, 0.0], max: [0.75, 0.35, 0.80]}
+  max_depth_below_plane_m: 0.004
+  max_pad_deformation_m: 0.0025
+  velocity_scaling: 1.0
+  joint_margin_deg: 2.0
+
+perception:
+  segmentation: classical    # classical | foundation
+  model_dir: models
+  providers: [CPUExecutionProvider]
+  prompt: shelf and cables
+
+sim:
+  calibration_error_m: 0.001   # what the application is told differs from the truth by this
+  calibration_error_deg: 0.3
+  seed: 0
+
+run:
+  tick_period_s: 0.02
+  out_dir: runs

@@ -1,0 +1,52 @@
+"""The command line: exit statuses and messages without tracebacks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import yaml
+
+from app.cli import main
+from app.config import DEFAULT_CONFIG
+
+
+def test_config_show_prints_effective_configuration(capsys):
+    assert main(["config", "show"]) == 0
+    shown = yaml.safe_load(capsys.readouterr().out)
+    assert shown["parameters"]["t_H"] == 0.0011
+    assert shown["tactile"]["rows"] == 6
+
+
+def test_config_check_ok(capsys):
+    assert main(["config", "check", str(DEFAULT_CONFIG)]) == 0
+    assert "ok" in capsys.readouterr().out
+
+
+def test_config_check_bad_file_exits_2_naming_the_key(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("parameters:\n  t_H: -1\n")
+    assert main(["config", "check", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml: parameters.t_H" in err and "Traceback" not in err
+
+
+def test_missing_config_exits_2(tmp_path, capsys):
+    assert main(["config", "show", "--config", str(tmp_path / "none.yaml")]) == 2
+    assert "not found" in capsys.readouterr().err
+
+
+def test_console_script_usage_error_is_status_2():
+    res = subprocess.run([sys.executable, "-m", "app.cli", "no-such-command"],
+                         capture_output=True, text=True)
+    assert res.returncode == 2
+    assert "invalid choice" in res.stderr
+
+
+def test_console_script_bad_config_no_traceback(tmp_path):
+    bad = tmp_path / "c.yaml"
+    bad.write_text("camera: {width: wide}\n")
+    res = subprocess.run([sys.executable, "-m", "app.cli", "config", "check", str(bad)],
+                         capture_output=True, text=True)
+    assert res.returncode == 2
+    assert "camera.width" in res.stderr and "Traceback" not in res.stderr
