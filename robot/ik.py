@@ -1,0 +1,177 @@
+"""Damped least-squares inverse kinematics on SE(3) for a Pinocchio model.
+
+The error of a frame pose is the body twist ``log6(oMf⁻¹ · oMd)`` (frame LOCAL);
+the frame Jacobian is taken in LOCAL too and corrected by ``Jlog6`` so the
+iteration is the closed-loop CLIK of Pinocchio's documentation. Each step is
+
+    dq = J⁺ e + (I − J⁺J) k_null (q_rest − q),   J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹
+
+followed by clamping to the joint limits. When an attempt stalls, the solver
+restarts from random seeds drawn (with a fixed seed, so results are
+deterministic) inside the limits, and classifies failures as ``out_of_reach``
+(the wrist centre is outside the arm's reach annulus), ``joint_limits`` (the
+best attempt ended pressed against a limit) or ``did_not_converge``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+IK_REASONS = ("ok", "out_of_reach", "joint_limits", "did_not_converge")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Answer of an IK query.
+
+    ``q`` is the solution when ``ok``, else the best configuration found (never
+    to be executed). ``reason`` is one of :data:`IK_REASONS`.
+    """
+
+    q: np.ndarray
+    ok: bool
+    reason: str
+    position_error_m: float
+    rotation_error_rad: float
+    iterations: int
+
+
+@dataclass(frozen=True)
+class IKParameters:
+    """Tuning of the damped least-squares solver (SI units)."""
+
+    position_tolerance_m: float = 1e-5
+    rotation_tolerance_rad: float = 1e-4
+    damping: float = 1e-3  # λ of the damped pseudo-inverse
+    step_gain: float = 1.0  # fraction of the Newton step applied per iteration
+    max_step_rad: float = 0.5  # largest joint change per iteration
+    null_space_gain: float = 0.1  # pull toward the rest posture
+    null_space_below_m: float = 1e-3  # no pull once the error is this small (exact convergence)
+    max_iterations: int = 80  # per attempt
+    restarts: int = 25  # extra attempts from random seeds
+    stall_iterations: int = 12  # no 1 % progress over this many iterations → restart
+    seed: int = 0  # of the restart generator (re-seeded per solve: deterministic)
+
+    def __post_init__(self) -> None:
+        for name in ("position_tolerance_m", "rotation_tolerance_rad", "damping", "step_gain"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"IKParameters.{name} must be > 0, got {getattr(self, name)}")
+        if self.max_iterations < 1 or self.restarts < 0:
+            raise ValueError("IKParameters: max_iterations must be >= 1 and restarts >= 0")
+
+
+class DampedLeastSquaresIK:
+    """Closed-loop IK of one Pinocchio model (any of its frames).
+
+    ``reach_check(world_T_frame, frame_id) -> bool`` (optional) answers whether
+    a target is geometrically within reach; it decides ``out_of_reach``.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        params: IKParameters | None = None,
+        q_rest: np.ndarray | None = None,
+        reach_check: Callable[[pin.SE3, int], bool] | None = None,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.params = params or IKParameters()
+        self.lower = np.asarray(model.lowerPositionLimit, dtype=float).copy()
+        self.upper = np.asarray(model.upperPositionLimit, dtype=float).copy()
+        self.q_rest = (
+            np.asarray(q_rest, dtype=float).copy()
+            if q_rest is not None
+            else 0.5 * (self.lower + self.upper)
+        )
+        self._reach_check = reach_check
+
+    # -- one attempt ---------------------------------------------------------------
+    def _errors(self, q: np.ndarray, fid: int, target: pin.SE3) -> tuple[np.ndarray, pin.SE3]:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        i_M_d = self.data.oMf[fid].actInv(target)
+        return pin.log6(i_M_d).vector, i_M_d
+
+    def _attempt(
+        self, q0: np.ndarray, fid: int, target: pin.SE3, q_rest: np.ndarray
+    ) -> tuple[np.ndarray, float, float, int, bool]:
+        p = self.params
+        q = np.clip(q0, self.lower, self.upper)
+        eye6 = np.eye(6)
+        eye_n = np.eye(self.model.nv)
+        lam2 = p.damping**2
+        best_norm = np.inf
+        since_progress = 0
+        err, i_M_d = self._errors(q, fid, target)
+        it = 0
+        for it in range(1, p.max_iterations + 1):
+            pos_err = float(np.linalg.norm(err[:3]))
+            rot_err = float(np.linalg.norm(err[3:]))
+            if pos_err <= p.position_tolerance_m and rot_err <= p.rotation_tolerance_rad:
+                return q, pos_err, rot_err, it - 1, True
+            norm = pos_err + 0.1 * rot_err
+            if norm < 0.99 * best_norm:
+                best_norm = norm
+                since_progress = 0
+            else:
+                since_progress += 1
+                if since_progress >= p.stall_iterations:
+                    break
+            J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL)
+            J = pin.Jlog6(i_M_d.inverse()) @ J
+            JJt = J @ J.T
+            JJt[np.diag_indices(6)] += lam2
+            J_pinv = J.T @ np.linalg.solve(JJt, eye6)
+            dq = p.step_gain * (J_pinv @ err)
+            if p.null_space_gain > 0 and norm > p.null_space_below_m:
+                dq += (eye_n - J_pinv @ J) @ (p.null_space_gain * (q_rest - q))
+            biggest = float(np.max(np.abs(dq)))
+            if biggest > p.max_step_rad:
+                dq *= p.max_step_rad / biggest
+            q = np.clip(q + dq, self.lower, self.upper)
+            err, i_M_d = self._errors(q, fid, target)
+        pos_err = float(np.linalg.norm(err[:3]))
+        rot_err = float(np.linalg.norm(err[3:]))
+        ok = pos_err <= p.position_tolerance_m and rot_err <= p.rotation_tolerance_rad
+        return q, pos_err, rot_err, it, ok
+
+    # -- public ---------------------------------------------------------------------
+    def solve(
+        self,
+        world_T_frame: np.ndarray,
+        frame_id: int,
+        q_seed: np.ndarray | None = None,
+        q_rest: np.ndarray | None = None,
+        restarts: int | None = None,
+    ) -> IKResult:
+        """Joints placing frame ``frame_id`` at ``world_T_frame`` (4 x 4)."""
+        target = pin.SE3(np.asarray(world_T_frame, dtype=float))
+        rest = self.q_rest if q_rest is None else np.asarray(q_rest, dtype=float)
+        seed = self.q_rest if q_seed is None else np.asarray(q_seed, dtype=float)
+        n_restarts = self.params.restarts if restarts is None else int(restarts)
+
+        if self._reach_check is not None and not self._reach_check(target, frame_id):
+            q, pe, re, _, _ = self._attempt(seed, frame_id, target, rest)
+            return IKResult(q, False, "out_of_reach", pe, re, 0)
+
+        rng = np.random.default_rng(self.params.seed)
+        total_iterations = 0
+        best: tuple[np.ndarray, float, float] | None = None
+        for attempt in range(n_restarts + 1):
+            start = seed if attempt == 0 else rng.uniform(self.lower, self.upper)
+            q, pe, re, it, ok = self._attempt(start, frame_id, target, rest)
+            total_iterations += it
+            if ok:
+                return IKResult(q, True, "ok", pe, re, total_iterations)
+            if best is None or pe + 0.1 * re < best[1] + 0.1 * best[2]:
+                best = (q, pe, re)
+        assert best is not None
+        q, pe, re = best
+        span = self.upper - self.lower
+        at_limit = bool(np.any((q - self.lower < 1e-6 * span) | (self.upper - q < 1e-6 * span)))
+        reason = "joint_limits" if at_limit else "did_not_converge"
+        return IKResult(q, False, reason, pe, re, total_iterations)
