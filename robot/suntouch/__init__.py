@@ -1,0 +1,27 @@
+"""SUNTouch tactile pad: wire protocol, processing chain and serial driver."""
+
+from robot.suntouch.driver import SUNTouchDriver, SUNTouchStats
+from robot.suntouch.processing import BiasEstimator, Calibration, GlitchFilter, TactileChain
+from robot.suntouch.protocol import (
+    POLL,
+    counts_to_volts,
+    decode_counts,
+    encode_counts,
+    frame_size,
+    volts_to_counts,
+)
+
+__all__ = [
+    "POLL",
+    "BiasEstimator",
+    "Calibration",
+    "GlitchFilter",
+    "SUNTouchDriver",
+    "SUNTouchStats",
+    "TactileChain",
+    "counts_to_volts",
+    "decode_counts",
+    "encode_counts",
+    "frame_size",
+    "volts_to_counts",
+]
