@@ -139,6 +139,23 @@ class DampedLeastSquaresIK:
         ok = pos_err <= p.position_tolerance_m and rot_err <= p.rotation_tolerance_rad
         return q, pos_err, rot_err, it, ok
 
+    def _last_joint_flips(self, seed: np.ndarray) -> list[np.ndarray]:
+        """The seed with the last joint (tool roll) turned by ±π/2 and π, kept in limits.
+
+        A target whose roll differs from the seed's by about π makes the log6
+        error ill-conditioned; these seeds restart next to the right roll.
+        """
+        out = []
+        for turn in (np.pi, np.pi / 2, -np.pi / 2):
+            q = np.array(seed, dtype=float)
+            q[-1] += turn
+            if q[-1] > self.upper[-1]:
+                q[-1] -= 2 * np.pi
+            if q[-1] < self.lower[-1]:
+                q[-1] += 2 * np.pi
+            out.append(np.clip(q, self.lower, self.upper))
+        return out
+
     # -- public ---------------------------------------------------------------------
     def solve(
         self,
@@ -161,8 +178,14 @@ class DampedLeastSquaresIK:
         rng = np.random.default_rng(self.params.seed)
         total_iterations = 0
         best: tuple[np.ndarray, float, float] | None = None
+        flips = self._last_joint_flips(seed)
         for attempt in range(n_restarts + 1):
-            start = seed if attempt == 0 else rng.uniform(self.lower, self.upper)
+            if attempt == 0:
+                start = seed
+            elif attempt <= len(flips):
+                start = flips[attempt - 1]
+            else:
+                start = rng.uniform(self.lower, self.upper)
             q, pe, re, it, ok = self._attempt(start, frame_id, target, rest)
             total_iterations += it
             if ok:
