@@ -36,6 +36,9 @@ from robot.suntouch.processing import Calibration, TactileChain
 from robot.suntouch.protocol import COUNT_MASK, POLL, VOLTS_PER_COUNT, frame_size
 
 _LINK_ERRORS = (serial.SerialException, OSError, termios.error)
+# A late loop (scheduler jitter) polls back to back until it is on schedule
+# again, as long as it is at most this many periods behind.
+_CATCH_UP_PERIODS = 20
 
 
 @dataclass
@@ -57,8 +60,8 @@ class SUNTouchStats:
 
     @property
     def lost_polls(self) -> int:
-        """Poll slots that produced no frame: skipped, timed out or garbled."""
-        return self.skipped_polls + self.timeouts + self.garbage
+        """Poll slots that produced no frame: skipped, timed out, garbled or failed."""
+        return self.skipped_polls + self.timeouts + self.garbage + self.errors
 
 
 class SUNTouchDriver:
@@ -282,7 +285,8 @@ class SUNTouchDriver:
             delay = next_t - now
             if delay > 0:
                 time.sleep(delay)
-            elif delay < -self.period_s:
+            elif delay < -_CATCH_UP_PERIODS * self.period_s:
+                # too far behind to catch up with back-to-back polls: give the slots up
                 missed = int(-delay / self.period_s)
                 self._stats.skipped_polls += missed
                 next_t += missed * self.period_s
