@@ -1,0 +1,187 @@
+"""Tactile-map processing: the paper's curvature indicator, touch, centroid and decision.
+
+The tactile map ``T`` is a ``(rows, cols)`` array (6 x 2 on the SUNTouch pad)
+of deformation in metres, compression positive; row ``i`` lies at
+``x = (i - (rows - 1) / 2) * pitch`` and column ``j`` at
+``y = (j - (cols - 1) / 2) * pitch`` in the pad frame. During exploration the
+pad's y axis follows the cable, so a cable shows as a ridge across the six
+rows, i.e. a narrow bump along x.
+
+Hessian of a map only two taxels wide (what ``hessian_norms`` computes)
+-----------------------------------------------------------------------
+Derivatives are taken in *taxel units* (grid step 1, not divided by
+``pitch**2``), so every second derivative, every ``H_ij`` and the indicator
+``||H||`` are in metres like ``T`` itself; that is what makes the paper's
+``t_H = 0.0011 m`` a length. (Per metre**2 values are ``H / pitch**2``.)
+
+* ``T_xx`` (along the 6 rows): the central second difference
+  ``T[i-1] - 2 T[i] + T[i+1]`` at interior rows; at the two end rows the
+  one-sided three-point stencil ``T[0] - 2 T[1] + T[2]`` (and its mirror), which
+  is exact for quadratics and has the same noise gain as the central one.
+* ``T_y`` (across the 2 columns): the one difference ``T[:, 1] - T[:, 0]``,
+  exact for a map linear in y, given to both columns. ``T_xy`` is the
+  derivative of ``T_y`` along x: central ``(T_y[i+1] - T_y[i-1]) / 2``, one
+  sided ``T_y[1] - T_y[0]`` (and mirror) at the end rows. A cable crossing the
+  pad at an angle tilts the ridge and shows up here.
+* ``T_yy``: two samples cannot define a second derivative, and no fit or
+  interpolation can invent one, so it is taken as **zero**. This is
+  consistent with how the pad is used: y is laid along the cable, whose
+  curvature therefore lies along x; a flat support gives zero in every term.
+  (For maps with >= 3 columns the x stencil is applied along y as well.)
+
+``H_ij = ||[[T_xx, T_xy], [T_xy, T_yy]]||_F = sqrt(T_xx**2 + 2 T_xy**2 + T_yy**2)``
+and the indicator is the Frobenius norm of the ``(rows, cols)`` matrix ``H``.
+Constants and planes (a tilted pad on the support) vanish exactly under
+every stencil, so the indicator of a plane contact is sensor noise only.
+
+Centroid: the deformation above a baseline (the plane's share, estimated as
+the lowest taxel) weights the taxel positions; along x the weighted mean is
+refined to sub-taxel precision by a parabola through the peak row and its
+neighbours (the ridge of a cable is locally a parabola), see
+:func:`contact_centroid`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+Decision = Literal["cable", "plane", "none"]
+T_H_DEFAULT = 0.0011  # m, the seed's curvature threshold
+TOUCH_THRESHOLD_DEFAULT = 0.0002  # m of compression on the most deformed taxel
+
+
+def _check_map(tactile_map: np.ndarray) -> np.ndarray:
+    T = np.asarray(tactile_map, dtype=np.float64)
+    if T.ndim != 2 or T.shape[0] < 3 or T.shape[1] < 1:
+        raise ValueError(
+            f"tactile map must be a 2-D (rows >= 3, cols >= 1) array, got shape {T.shape}"
+        )
+    if not np.all(np.isfinite(T)):
+        raise ValueError("tactile map contains non-finite values")
+    return T
+
+
+def _second_difference(T: np.ndarray, axis: int) -> np.ndarray:
+    """Central second difference along ``axis``, one-sided 3-point at both ends."""
+    T = np.moveaxis(T, axis, 0)
+    d2 = np.empty_like(T)
+    d2[1:-1] = T[:-2] - 2.0 * T[1:-1] + T[2:]
+    d2[0] = d2[1]  # T0 - 2 T1 + T2
+    d2[-1] = d2[-2]  # T[n-3] - 2 T[n-2] + T[n-1]
+    return np.moveaxis(d2, 0, axis)
+
+
+def _first_difference(T: np.ndarray, axis: int) -> np.ndarray:
+    """Central first difference along ``axis``, one-sided at the ends (np.gradient, step 1)."""
+    if T.shape[axis] == 1:
+        return np.zeros_like(T)
+    return np.gradient(T, axis=axis, edge_order=1)
+
+
+def hessian_components(tactile_map: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(T_xx, T_xy, T_yy)`` per taxel in taxel units (metres), as the module doc says."""
+    T = _check_map(tactile_map)
+    txx = _second_difference(T, 0)
+    ty = _first_difference(T, 1)
+    txy = _first_difference(ty, 0)
+    tyy = _second_difference(T, 1) if T.shape[1] >= 3 else np.zeros_like(T)
+    return txx, txy, tyy
+
+
+def hessian_norms(tactile_map: np.ndarray) -> np.ndarray:
+    """The matrix ``H``: Frobenius norm of the Hessian at every taxel (metres)."""
+    txx, txy, tyy = hessian_components(tactile_map)
+    return np.sqrt(txx**2 + 2.0 * txy**2 + tyy**2)
+
+
+def indicator(tactile_map: np.ndarray) -> float:
+    """The paper's indicator ``||H||`` (Frobenius norm of ``H``), metres."""
+    return float(np.linalg.norm(hessian_norms(tactile_map)))
+
+
+def is_touch(tactile_map: np.ndarray, threshold_m: float = TOUCH_THRESHOLD_DEFAULT) -> bool:
+    """True when the most compressed taxel exceeds ``threshold_m``."""
+    return bool(np.max(_check_map(tactile_map)) > threshold_m)
+
+
+def taxel_positions(rows: int, cols: int, pitch_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """x of every row and y of every column in the pad frame (metres)."""
+    if not pitch_m > 0:
+        raise ValueError(f"taxel pitch_m must be > 0, got {pitch_m}")
+    xs = (np.arange(rows) - (rows - 1) / 2.0) * pitch_m
+    ys = (np.arange(cols) - (cols - 1) / 2.0) * pitch_m
+    return xs, ys
+
+
+def contact_centroid(tactile_map: np.ndarray, pitch_m: float) -> np.ndarray:
+    """Centroid of the contact in the pad frame, ``(x, y, 0)`` metres.
+
+    Weights are ``w = T - min(T)`` (the plane's uniform share removed).
+    y is the weighted mean of the column positions. x: the row profile
+    ``p_i = sum_j w_ij`` is refined around its peak row ``k`` by the vertex of
+    the parabola through ``p[k-1], p[k], p[k+1]`` (clamped to +-half a pitch);
+    at an end row, or when the parabola is not concave, the weighted mean of
+    the rows is used. Raises ValueError when the map has no contact at all.
+    """
+    T = _check_map(tactile_map)
+    rows, cols = T.shape
+    xs, ys = taxel_positions(rows, cols, pitch_m)
+    w = T - T.min()
+    total = w.sum()
+    if not total > 0:
+        raise ValueError("tactile map is uniform: no contact to take a centroid of")
+    y = float((w.sum(axis=0) * ys).sum() / total)
+    profile = w.sum(axis=1)
+    x = float((profile * xs).sum() / total)
+    k = int(np.argmax(profile))
+    if 0 < k < rows - 1:
+        a, b, c = profile[k - 1], profile[k], profile[k + 1]
+        curvature = a - 2.0 * b + c
+        if curvature < 0:
+            shift = float(np.clip(0.5 * (a - c) / curvature, -0.5, 0.5))
+            x = float(xs[k] + shift * pitch_m)
+    return np.array([x, y, 0.0])
+
+
+def classify(
+    tactile_map: np.ndarray,
+    t_H: float = T_H_DEFAULT,
+    touch_threshold_m: float = TOUCH_THRESHOLD_DEFAULT,
+) -> Decision:
+    """``"none"`` without touch, ``"cable"`` when ``||H|| > t_H``, else ``"plane"``."""
+    if not is_touch(tactile_map, touch_threshold_m):
+        return "none"
+    return "cable" if indicator(tactile_map) > t_H else "plane"
+
+
+@dataclass(frozen=True)
+class TactileAnalysis:
+    """Everything the exploration needs from one tactile map."""
+
+    touched: bool
+    indicator: float  # ||H||, metres
+    decision: Decision
+    centroid_pad: np.ndarray | None  # (3,) pad frame, metres; None without touch
+    max_deformation_m: float
+    hessian_norms: np.ndarray  # (rows, cols) H, metres
+
+
+def analyse_tactile_map(
+    tactile_map: np.ndarray,
+    pitch_m: float,
+    t_H: float = T_H_DEFAULT,
+    touch_threshold_m: float = TOUCH_THRESHOLD_DEFAULT,
+) -> TactileAnalysis:
+    """Touch, indicator, decision and centroid of one map in one call."""
+    T = _check_map(tactile_map)
+    H = hessian_norms(T)
+    ind = float(np.linalg.norm(H))
+    touched = bool(T.max() > touch_threshold_m)
+    decision: Decision = "none" if not touched else ("cable" if ind > t_H else "plane")
+    centroid = contact_centroid(T, pitch_m) if touched and np.ptp(T) > 0 else None
+    if touched and centroid is None:  # uniform contact: the pad's centre
+        centroid = np.zeros(3)
+    return TactileAnalysis(touched, ind, decision, centroid, float(T.max()), H)
