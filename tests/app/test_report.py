@@ -1,0 +1,152 @@
+"""report.html: its summary equals result.json, its figures exist, a partial run is listed."""
+
+from __future__ import annotations
+
+import base64
+import json
+from html.parser import HTMLParser
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from test_report_synthetic import build_record
+
+from app import cli_report
+from app.figures import FIGURES
+from app.report import format_value, write_report
+
+
+class _Page(HTMLParser):
+    """Collects the summary cells (data-key -> (data-value, text)), images and missing items."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.cells: dict[str, tuple[object, str]] = {}
+        self.images: list[str] = []
+        self.skipped: list[str] = []
+        self._key: str | None = None
+        self._text = ""
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if tag == "td" and "data-key" in a:
+            self._key, self._value, self._text = a["data-key"], json.loads(a["data-value"]), ""
+        if tag == "img":
+            self.images.append(a["src"])
+        if tag == "li" and a.get("class") == "skipped":
+            self.skipped.append(a["data-figure"])
+
+    def handle_data(self, data: str) -> None:
+        if self._key is not None:
+            self._text += data
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag == "td" and self._key is not None:
+            self.cells[self._key] = (self._value, self._text)
+            self._key = None
+
+
+def _parse(path: Path) -> _Page:
+    page = _Page()
+    page.feed(path.read_text())
+    return page
+
+
+@pytest.fixture(scope="module")
+def full_report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, _Page]:
+    run = build_record(tmp_path_factory.mktemp("rep") / "run")
+    out = write_report(run)
+    return out, _parse(out)
+
+
+def test_summary_numbers_equal_result_json(full_report) -> None:
+    out, page = full_report
+    assert out == out.parent / "report.html"
+    result = json.loads((out.parent / "result.json").read_text())
+    manifest = json.loads((out.parent / "manifest.json").read_text())
+    for key, value in result["metrics"].items():
+        assert page.cells[key][0] == value, key
+    for key in ("touches", "robot_time_s", "wall_time_s", "mode", "scene", "status"):
+        assert page.cells[key][0] == result[key], key
+    assert page.cells["config_digest"][0] == manifest["config_digest"] == "abc123def456"
+    assert page.cells["cables.0.length_m"][0] == result["cables"][0]["length_m"]
+    # what a reader sees: millimetres, percent, seconds
+    assert page.cells["icp_rmse_m"][1] == "1.23 mm"
+    assert page.cells["hausdorff_m"][1] == "4.32 mm"
+    assert page.cells["completeness"][1] == "98.8 %"
+    assert page.cells["robot_time_s"][1] == "83.2 s"
+    assert page.cells["topology_ok"][1] == "ok"
+    assert page.cells["touches"][1] == "12"
+
+
+def test_every_figure_is_beside_the_report_at_900x600(full_report) -> None:
+    out, page = full_report
+    assert page.images == [f"figures/{s.name}.png" for s in FIGURES]
+    for src in page.images:
+        img = cv2.imread(str(out.parent / src))
+        assert img is not None and img.shape == (600, 900, 3), src
+    assert page.skipped == []
+    assert 'id="missing"' not in out.read_text()
+
+
+def test_embedded_report_is_one_self_contained_file(tmp_path: Path) -> None:
+    run = build_record(tmp_path / "run")
+    page = _parse(write_report(run, embed=True))
+    assert len(page.images) == len(FIGURES)
+    for src in page.images:
+        assert src.startswith("data:image/png;base64,")
+        png = base64.b64decode(src.split(",", 1)[1])
+        img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+        assert img.shape == (600, 900, 3)
+
+
+def test_an_incomplete_run_gets_a_report_listing_what_is_missing(tmp_path: Path) -> None:
+    run = build_record(tmp_path / "run", drop=("clouds", "ground_truth.json"),
+                       with_result=False)
+    out = write_report(run)
+    text = out.read_text()
+    page = _parse(out)
+    assert "incomplete record" in text
+    assert page.cells["icp_rmse_m"] == (None, "-")
+    assert page.cells["scene"][0] == "synthetic_occluded"  # from the manifest
+    assert {"skeleton_support", "downsampled", "merged", "spline", "error"} <= set(page.skipped)
+    assert "clouds/support.ply" in text and "ground_truth.json" in text
+    assert "figures/rgb.png" in page.images and "figures/first_sort.png" in page.images
+
+
+def test_the_reason_of_a_failure_is_shown_escaped(tmp_path: Path) -> None:
+    run = build_record(tmp_path / "run")
+    res = json.loads((run / "result.json").read_text())
+    res.update(status="failed", reason="IK <unreachable> & refused")
+    (run / "result.json").write_text(json.dumps(res))
+    text = write_report(run).read_text()
+    assert "IK &lt;unreachable&gt; &amp; refused" in text
+    assert "<unreachable>" not in text
+    assert _parse(run / "report.html").cells["status"] == ("failed", "failed")
+
+
+def test_not_a_record_is_refused_with_its_path(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="no manifest.json"):
+        write_report(tmp_path)
+
+
+def test_format_value_units() -> None:
+    assert format_value(0.00174, "mm") == "1.74 mm"
+    assert format_value(0.5, "percent") == "50.0 %"
+    assert format_value(False, "bool") == "wrong"
+    assert format_value(None, "mm") == "-"
+
+
+def test_cli_report_rebuilds_the_report(tmp_path: Path, capsys) -> None:
+    run = build_record(tmp_path / "run")
+    assert cli_report.main([str(run)]) == 0
+    assert capsys.readouterr().out.strip() == str(run / "report.html")
+    assert (run / "report.html").is_file()
+    assert len(list((run / "figures").glob("*.png"))) == len(FIGURES)
+
+
+def test_cli_report_names_a_folder_that_is_not_a_record(tmp_path: Path, capsys) -> None:
+    assert cli_report.main([str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nope" in err and "not a run record" in err
