@@ -1,0 +1,198 @@
+"""Builds the cell a run talks to, from the configuration: simulated or real.
+
+The simulated cell keeps two calibrations apart: the *true* flange → camera
+and flange → pad transforms (what the simulator uses to render and to touch)
+and the *told* ones of the configuration, perturbed by
+``sim.calibration_error_m`` / ``_deg``, which is all the application sees.
+So perception and touch disagree by a realistic amount, as on the real cell.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.config import CellConfig
+from robot.clock import VirtualClock, WallClock
+from robot.interfaces import Camera, Clock, TactileSensor
+from robot.kinematics import SIA5F
+from robot.motion import MotionController
+from robot.safety import SafetyEnvelope
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Cell:
+    """The connected devices of one run and what the app needs to know about them."""
+
+    clock: Clock
+    arm: Any
+    camera: Camera
+    tactile: TactileSensor
+    motion: MotionController
+    kinematics: SIA5F
+    simulated: bool
+    ground_truth: dict | None = None
+    world: Any = None
+    extras: list[Any] = field(default_factory=list)  # emulators etc. closed after the devices
+
+    def connect(self) -> None:
+        for dev in (self.arm, self.camera, self.tactile):
+            dev.connect()
+
+    def close(self) -> None:
+        for dev in (self.tactile, self.camera, self.arm, *self.extras):
+            with contextlib.suppress(Exception):
+                dev.close()
+
+
+def tool_frames(cfg: CellConfig) -> dict[str, np.ndarray]:
+    return {
+        "camera": cfg.calibration.flange_T_camera.matrix(),
+        "pad": cfg.calibration.flange_T_pad.matrix(),
+    }
+
+
+def _taxel_array(value: float | list[float], n: int, key: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 else \
+        np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"calibration.tactile.{key} must be one number or {n} numbers, "
+                         f"got {arr.shape[0]}")
+    return arr.copy()
+
+
+def safety_envelope(cfg: CellConfig, kin: SIA5F) -> SafetyEnvelope:
+    s = cfg.safety
+    return SafetyEnvelope(
+        workspace_min=np.asarray(s.workspace.min),
+        workspace_max=np.asarray(s.workspace.max),
+        max_depth_below_plane=s.max_depth_below_plane_m,
+        joint_lower=kin.lower,
+        joint_upper=kin.upper,
+        joint_margin=math.radians(s.joint_margin_deg),
+        velocity_scaling=s.velocity_scaling,
+    )
+
+
+def build_sim_cell(cfg: CellConfig, scene_name_or_path: str | Path, seed: int) -> Cell:
+    """The simulated cell for a scene: world, renderer, contact model, arm, sensors."""
+    from robot.sim.calibration_error import perturb_transform
+    from robot.sim.camera import SimCamera
+    from robot.sim.contact import ContactModel, PadGeometry
+    from robot.sim.ground_truth import ground_truth
+    from robot.sim.renderer import Renderer
+    from robot.sim.scene import load_scene
+    from robot.sim.world import World
+
+    scene = load_scene(scene_name_or_path)
+    world = World.from_scene(scene)
+    rng = np.random.default_rng(seed)
+    told = tool_frames(cfg)
+    err_m = cfg.sim.calibration_error_m
+    err_rad = math.radians(cfg.sim.calibration_error_deg)
+    # The simulator's truth is the told mount moved by the calibration error.
+    true = {k: perturb_transform(T, err_m, err_rad, rng) for k, T in told.items()}
+
+    kin_told = SIA5F(tool_frames=told)
+    kin_true = SIA5F(tool_frames=true)
+    clock = VirtualClock(step_s=cfg.arm.control_period_s)
+    renderer = Renderer(world, width=cfg.camera.width, height=cfg.camera.height, seed=seed)
+    camera_home = scene.camera.world_T_camera
+    q_home = home_configuration(kin_true, camera_home, cfg)
+
+    from robot.sim.arm import SimArm
+
+    arm = SimArm(kin_true, clock, q_home)
+    camera = SimCamera(
+        renderer,
+        pose_source=lambda: arm.true_frame_pose("camera"),
+        told_pose_source=lambda: kin_told.fk(arm.joint_positions(), "camera"),
+        clock=clock,
+    )
+    contact = ContactModel(world, PadGeometry(rows=cfg.tactile.rows, cols=cfg.tactile.cols,
+                                              pitch=cfg.tactile.pitch_m))
+    tactile, extras = _sim_tactile(cfg, contact, lambda: arm.true_frame_pose("pad"), clock, seed)
+    motion = MotionController(arm, kin_told, safety_envelope(cfg, kin_told), clock, tactile,
+                              acceleration_limit=cfg.arm.acceleration_limit,
+                              jerk_limit=cfg.arm.jerk_limit,
+                              control_period_s=cfg.arm.control_period_s)
+    gt = ground_truth(world, renderer, camera_home)
+    return Cell(clock=clock, arm=arm, camera=camera, tactile=tactile, motion=motion,
+                kinematics=kin_told, simulated=True, ground_truth=gt, world=world,
+                extras=extras)
+
+
+def home_configuration(kin: SIA5F, world_T_camera: np.ndarray, cfg: CellConfig) -> np.ndarray:
+    """The arm posture that puts the (true) camera at the scene's home pose."""
+    seed_q = np.asarray(cfg.arm.home_q) if cfg.arm.home_q is not None else kin.q_rest
+    res = kin.ik(world_T_camera, "camera", seed_q)
+    if not res.ok:
+        raise ValueError(f"the scene's camera home pose is not reachable by the arm: {res.reason}")
+    return res.q
+
+
+def _sim_tactile(cfg: CellConfig, contact: Any, pad_pose, clock: Clock, seed: int):
+    """The simulated tactile sensor: in-process (`sim`) or the real driver over a pty."""
+    cal = cfg.calibration.tactile
+    n = cfg.tactile.rows * cfg.tactile.cols
+    gain = _taxel_array(cal.gain_m_per_V, n, "gain_m_per_V").reshape(cfg.tactile.rows,
+                                                                     cfg.tactile.cols)
+    offset = _taxel_array(cal.offset_m, n, "offset_m").reshape(cfg.tactile.rows, cfg.tactile.cols)
+    if cfg.tactile.backend == "sim":
+        from robot.sim.tactile import SimTactileSensor
+
+        return SimTactileSensor(contact, pad_pose, clock, gain_m_per_V=gain, offset_m=offset,
+                                seed=seed), []
+    if cfg.tactile.backend == "emulated-serial":
+        from robot.sim.suntouch_emulator import SunTouchEmulator
+        from robot.suntouch import SunTouchDriver
+
+        rng = np.random.default_rng(seed)
+        emulator = SunTouchEmulator(rows=cfg.tactile.rows, cols=cfg.tactile.cols,
+                                    source=lambda: contact.volts(contact.deformation(pad_pose()),
+                                                                 rng))
+        emulator.start()
+        driver = SunTouchDriver(port=emulator.device_path, baud=cfg.tactile.baud,
+                                rows=cfg.tactile.rows, cols=cfg.tactile.cols,
+                                poll_rate_hz=cfg.tactile.poll_rate_hz,
+                                gain_m_per_V=gain, offset_m=offset)
+        return driver, [emulator]
+    raise ValueError(f"tactile.backend {cfg.tactile.backend!r} is not a simulated backend")
+
+
+def build_real_cell(cfg: CellConfig) -> Cell:
+    """The real cell: MotoROS arm, RealSense camera, SUNTouch pad."""
+    from robot.motoros.client import MotorosArm
+    from robot.realsense import RealSenseCamera
+    from robot.suntouch import SunTouchDriver
+
+    kin = SIA5F(tool_frames=tool_frames(cfg))
+    clock = WallClock()
+    arm = MotorosArm(host=cfg.arm.host, motion_port=cfg.arm.motion_port,
+                     state_port=cfg.arm.state_port, byte_order=cfg.arm.byte_order,
+                     connect_timeout_s=cfg.arm.connect_timeout_s)
+    camera = RealSenseCamera(width=cfg.camera.width, height=cfg.camera.height,
+                             depth_width=cfg.camera.depth_width,
+                             depth_height=cfg.camera.depth_height, fps=cfg.camera.fps,
+                             serial=cfg.camera.serial, warmup_frames=cfg.camera.warmup_frames,
+                             pose_source=lambda: kin.fk(arm.joint_positions(), "camera"))
+    cal = cfg.calibration.tactile
+    n = cfg.tactile.rows * cfg.tactile.cols
+    tactile = SunTouchDriver(port=cfg.tactile.port, baud=cfg.tactile.baud, rows=cfg.tactile.rows,
+                             cols=cfg.tactile.cols, poll_rate_hz=cfg.tactile.poll_rate_hz,
+                             gain_m_per_V=_taxel_array(cal.gain_m_per_V, n, "gain_m_per_V"),
+                             offset_m=_taxel_array(cal.offset_m, n, "offset_m"))
+    motion = MotionController(arm, kin, safety_envelope(cfg, kin), clock, tactile,
+                              acceleration_limit=cfg.arm.acceleration_limit,
+                              jerk_limit=cfg.arm.jerk_limit,
+                              control_period_s=cfg.arm.control_period_s)
+    return Cell(clock=clock, arm=arm, camera=camera, tactile=tactile, motion=motion,
+                kinematics=kin, simulated=False)

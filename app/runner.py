@@ -1,0 +1,341 @@
+"""One reconstruction run: configuration → cell → tree → run record.
+
+:func:`run_reconstruction` is what ``cabletouch run`` and ``cabletouch bench``
+call. It opens the run record first (so even a run that fails to build its
+cell leaves a readable record), builds the cell and the tree, ticks the tree
+(on the virtual clock in simulation: as fast as possible, with the robot time
+reported), and writes ``result.json`` last. SIGINT stops the arm, retracts the
+pad (in simulation) and closes the record with status ``interrupted``.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import py_trees
+
+from app.config import CellConfig, load_config
+from app.records import RunRecord, default_run_dir
+
+if TYPE_CHECKING:
+    from app.cell import Cell
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunOptions:
+    scene: str = "cs1_occluded"
+    mode: str | None = None
+    config: Path | None = None
+    tree: str = "reconstruct_cables"
+    out_dir: Path | None = None
+    seed: int | None = None
+    show_progress: bool = True
+    show_tree: bool = False
+    rerun: Path | None = None
+
+
+@dataclass
+class RunOutcome:
+    ok: bool
+    reason: str
+    record_dir: Path
+    result: dict | None = None
+
+
+@dataclass
+class Progress:
+    """What the runner tells a watcher after each tick."""
+
+    tick: int = 0
+    robot_time_s: float = 0.0
+    stage: str = ""
+    endpoint: str = ""
+    touches: int = 0
+    tree: py_trees.trees.BehaviourTree | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class _Interrupt:
+    """Turns SIGINT into a flag checked between ticks (never mid-tick)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _Interrupt:
+        try:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:  # not the main thread (e.g. a bench worker thread)
+            self._previous = None
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.requested:  # second Ctrl-C: give up at once
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+def effective_config(opts: RunOptions) -> CellConfig:
+    cfg = load_config(opts.config)
+    if opts.mode is not None:
+        cfg = cfg.with_overrides(parameters={"mode": opts.mode})
+    return cfg
+
+
+def scene_label(scene: str) -> str:
+    p = Path(scene)
+    return p.stem if p.suffix in (".yaml", ".yml") else scene
+
+
+def run_reconstruction(opts: RunOptions,
+                       on_progress: Callable[[Progress], None] | None = None) -> RunOutcome:
+    """Run the reconstruction task once and return how it ended."""
+    from app.cell import build_real_cell, build_sim_cell
+    from behaviours.backends import Backends
+    from trees.builder import build_tree
+
+    cfg = effective_config(opts)
+    seed = cfg.sim.seed if opts.seed is None else int(opts.seed)
+    label = scene_label(opts.scene) if cfg.camera.backend == "sim" else cfg.name
+    out = Path(opts.out_dir) if opts.out_dir else default_run_dir(cfg.run.out_dir, label)
+    record = RunRecord(out).open({
+        "scene": label,
+        "scene_source": str(opts.scene),
+        "mode": cfg.parameters.mode,
+        "seed": seed,
+        "tree": str(opts.tree),
+        "config": cfg.model_dump(mode="json"),
+        "config_digest": cfg.digest(),
+    })
+    wall_start = time.perf_counter()
+    cell: Cell | None = None  # noqa: F821
+    rerun = None
+    status = "failed"
+    reason = ""
+    result: dict | None = None
+    try:
+        record.event("stage", name="build_cell")
+        cell = build_sim_cell(cfg, opts.scene, seed) if cfg.camera.backend == "sim" \
+            else build_real_cell(cfg)
+        if cell.ground_truth is not None:
+            record.save_json("ground_truth.json", cell.ground_truth)
+        cell.connect()
+        if opts.rerun is not None:
+            from app.rerun_log import RerunLogger
+
+            rerun = RerunLogger(opts.rerun)
+        backends = Backends(
+            camera=cell.camera,
+            motion=cell.motion,
+            tactile=cell.tactile,
+            clock=cell.clock,
+            recorder=_RecorderAdapter(record, rerun, cell.clock),
+            params=exploration_params(cfg),
+            segmenter=make_segmenter(cfg),
+            ground_truth=cell.ground_truth,
+            prompt=cfg.perception.prompt,
+        )
+        tree = build_tree(opts.tree, backends)
+        status, reason = _tick(tree, cell, cfg, record, on_progress)
+        result = _result(tree, cfg, cell, label, status, reason,
+                         time.perf_counter() - wall_start)
+    except KeyboardInterrupt:
+        status, reason = "interrupted", "interrupted by the user"
+    except Exception as err:  # the record must say why the run ended
+        log.exception("run failed")
+        status, reason = "failed", f"{type(err).__name__}: {err}"
+    finally:
+        if cell is not None:
+            cell.close()
+        if rerun is not None:
+            rerun.close()
+    if result is None:
+        result = {"status": status, "reason": reason, "scene": label,
+                  "mode": cfg.parameters.mode, "cables": [], "metrics": None, "touches": 0,
+                  "robot_time_s": cell.clock.now() if cell and cell.simulated else None,
+                  "wall_time_s": time.perf_counter() - wall_start}
+    record.event("end", status=status, reason=reason)
+    record.finish(result)
+    record.close()
+    _write_report(out)
+    return RunOutcome(ok=status == "completed", reason=reason, record_dir=out, result=result)
+
+
+def _write_report(out: Path) -> None:
+    try:
+        from app.report import write_report
+    except ModuleNotFoundError:
+        return
+    try:
+        write_report(out)
+    except Exception:  # a report must never turn a run into a failure
+        log.exception("could not write the report of %s", out)
+
+
+def exploration_params(cfg: CellConfig):
+    from behaviours.backends import ExplorationParams
+
+    p, e = cfg.parameters, cfg.exploration
+    return ExplorationParams(
+        mode=p.mode, d_min=p.d_min, d_m=p.d_m, t_P=p.t_P, t_H=p.t_H, delta_y=p.delta_y,
+        delta_z=p.delta_z, theta=p.theta, safe_height_m=e.safe_height_m,
+        max_steps_per_endpoint=e.max_steps_per_endpoint,
+        rotation_cone=np.radians(e.rotation_cone_deg).item(),
+        touch_threshold_m=e.touch_threshold_m, descent_speed_m_s=e.descent_speed_m_s,
+        max_descent_m=e.max_descent_m, touch_retries=e.touch_retries,
+    )
+
+
+def make_segmenter(cfg: CellConfig):
+    """The configured segmentation backend as ``segment(rgb, depth_m, K, prompt)``."""
+    from perception.segmentation import make_segmenter as _make
+
+    pc = cfg.perception
+    if pc.segmentation == "foundation":
+        return _make("foundation", model_dir=pc.model_dir, providers=list(pc.providers))
+    return _make("classical")
+
+
+class _RecorderAdapter:
+    """The leaves' ``Recorder`` over the run record (and Rerun when asked)."""
+
+    def __init__(self, record: RunRecord, rerun: Any, clock: Any) -> None:
+        self._r = record
+        self._rerun = rerun
+        self._clock = clock
+
+    def event(self, kind: str, **fields: Any) -> None:
+        self._r.event(kind, t=self._clock.now(), **fields)
+
+    def touch(self, record: dict) -> None:
+        self._r.touch(record)
+        if self._rerun is not None:
+            self._rerun.log_touch(self._clock.now(), record)
+
+    def save_image(self, name: str, array: np.ndarray) -> None:
+        if name.endswith("depth") or name.endswith("depth.png"):
+            self._r.save_depth(name, array)
+        else:
+            self._r.save_image(name, array)
+
+    def save_cloud(self, name: str, points: np.ndarray, colors: np.ndarray | None = None) -> None:
+        self._r.save_cloud(name, points, colors)
+        if self._rerun is not None:
+            self._rerun.log_cloud(self._clock.now(), name, points)
+
+    def save_json(self, name: str, obj: Any) -> None:
+        self._r.save_json(name, obj)
+
+    def tick(self, row: dict) -> None:
+        self._r.tick(row)
+
+
+def _tick(tree, cell: Cell, cfg: CellConfig, record: RunRecord,
+          on_progress: Callable[[Progress], None] | None) -> tuple[str, str]:
+    """Tick until the root finishes; returns (status, reason)."""
+    from trees.visitors import TickLogger
+
+    tree.setup(timeout=15.0)
+    logger = TickLogger(record.tick, clock=cell.clock)
+    logger.attach(tree)
+    period = cfg.run.tick_period_s
+    max_time = cfg.run.max_robot_time_s
+    progress = Progress(tree=tree)
+    bb = py_trees.blackboard.Client(name="runner")
+    for key in ("/status/stage", "/status/endpoint", "/result/touches"):
+        bb.register_key(key, access=py_trees.common.Access.READ)
+    with _Interrupt() as interrupt:
+        t0 = cell.clock.now()
+        while True:
+            tree.tick()
+            root = tree.root.status
+            progress.tick = tree.count
+            progress.robot_time_s = cell.clock.now() - t0
+            progress.stage = _read(bb, "/status/stage", "")
+            progress.endpoint = str(_read(bb, "/status/endpoint", ""))
+            progress.touches = int(_read(bb, "/result/touches", 0) or 0)
+            if on_progress is not None:
+                on_progress(progress)
+            if root == py_trees.common.Status.SUCCESS:
+                return "completed", ""
+            if root == py_trees.common.Status.FAILURE:
+                return "failed", _failure_reason(tree)
+            if interrupt.requested:
+                tree.interrupt()
+                _safe_stop(cell, cfg)
+                return "interrupted", "interrupted by the user (SIGINT)"
+            if progress.robot_time_s > max_time:
+                tree.interrupt()
+                _safe_stop(cell, cfg)
+                return "failed", f"robot time limit of {max_time} s reached"
+            if cell.simulated:
+                cell.clock.advance(period)
+            else:
+                cell.clock.sleep(max(0.0, period - 0.0))
+
+
+def _read(bb, key: str, default: Any) -> Any:
+    try:
+        return bb.get(key)
+    except KeyError:
+        return default
+
+
+def _failure_reason(tree) -> str:
+    """The feedback of the deepest failed behaviour: the tree's reason for failing."""
+    reason = ""
+    for node in tree.root.iterate():
+        if node.status == py_trees.common.Status.FAILURE and node.feedback_message:
+            reason = f"{node.name}: {node.feedback_message}"
+    return reason or f"{tree.root.name} failed"
+
+
+def _safe_stop(cell: Cell, cfg: CellConfig) -> None:
+    """Stop the arm; in simulation also lift the pad to the safe height."""
+    try:
+        cell.arm.stop()
+    except Exception:
+        log.exception("arm stop failed")
+    if not cell.simulated:
+        return
+    try:
+        cell.motion.retract(cfg.exploration.safe_height_m)
+        for _ in range(100_000):
+            if cell.motion.idle():
+                break
+            cell.clock.advance(cfg.run.tick_period_s)
+    except Exception:
+        log.exception("retract after interrupt failed")
+
+
+def _result(tree, cfg: CellConfig, cell: Cell, scene: str, status: str, reason: str,
+            wall_time_s: float) -> dict:
+    bb = py_trees.blackboard.Client(name="runner-result")
+    for key in ("/result/cables", "/result/metrics", "/result/touches"):
+        bb.register_key(key, access=py_trees.common.Access.READ)
+    cables = _read(bb, "/result/cables", []) or []
+    return {
+        "status": status,
+        "reason": reason,
+        "scene": scene,
+        "mode": cfg.parameters.mode,
+        "cables": cables,
+        "metrics": _read(bb, "/result/metrics", None),
+        "touches": int(_read(bb, "/result/touches", 0) or 0),
+        "robot_time_s": cell.clock.now() if cell.simulated else None,
+        "wall_time_s": wall_time_s,
+        "ticks": tree.count,
+    }
