@@ -1,0 +1,315 @@
+"""RGB-D renderer of the simulated cell: ray casting with open3d plus a D435i-like sensor model.
+
+One ray per colour pixel through ``K`` (pixel centres at integer coordinates,
+OpenCV convention) is cast into an ``open3d.t.geometry.RaycastingScene``
+holding the world's meshes. The rays' directions have unit z in the camera
+frame, so ``t_hit`` is the depth z directly.
+
+Colour: Lambert shading ``albedo * (ambient + diffuse * max(0, n . l))`` with
+smooth (barycentric) normals on cables, a procedural low-frequency texture on
+the support plane, glare discs washing cable colour out to the plane's, then
+Gaussian per-pixel noise (``color_sigma`` counts) and 8-bit rounding.
+
+Depth (metres, aligned to the colour grid, 0 = no reading):
+``z + N(0, sigma_z)`` with the active-stereo model
+``sigma_z = z**2 * sigma_d / (f * b)`` (``depth_sigma_d_px``,
+``depth_focal_px``, ``depth_baseline_m``); dropouts at depth discontinuities
+(both sides of a jump > ``edge_jump_m`` between 4-neighbours, dilated to
+``edge_band_px``), at grazing incidence (> ``grazing_deg``), inside glare,
+randomly on dark surfaces (probability ``dark_dropout * (1 - luminance)**4``)
+and outside ``[depth_min_m, depth_max_m]``; optional rounding to 1 mm.
+
+Ground truth per pixel: ``classes`` (0 background, 1 plane, 2 cable,
+3 occluder) and ``instances`` (cable index + 1 on cable pixels, else 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import open3d as o3d
+from scipy.ndimage import gaussian_filter
+
+from robot.sim.scene import LightingSpec, NoiseSpec
+from robot.sim.world import World
+
+CLASS_BACKGROUND = 0
+CLASS_PLANE = 1
+CLASS_CABLE = 2
+CLASS_OCCLUDER = 3
+CLASS_NAMES = {
+    CLASS_BACKGROUND: "background",
+    CLASS_PLANE: "plane",
+    CLASS_CABLE: "cable",
+    CLASS_OCCLUDER: "occluder",
+}
+_KIND_CLASS = {
+    "plane": CLASS_PLANE,
+    "cable": CLASS_CABLE,
+    "occluder": CLASS_OCCLUDER,
+    "floor": CLASS_BACKGROUND,
+}
+
+
+@dataclass(frozen=True)
+class Render:
+    """One rendered RGB-D frame with its per-pixel ground truth."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth_m: np.ndarray  # (H, W) float32, 0 where there is no reading
+    classes: np.ndarray  # (H, W) uint8, CLASS_*
+    instances: np.ndarray  # (H, W) uint16, cable index + 1, 0 elsewhere
+    glare: np.ndarray  # (H, W) bool, cable pixels washed out by glare
+    K: np.ndarray  # (3, 3)
+    world_T_camera: np.ndarray  # (4, 4) the true pose it was rendered from
+
+
+class Renderer:
+    """Renders a :class:`World` from a camera pose; deterministic per seed.
+
+    Every ``render`` call draws its noise from ``default_rng([seed, n])`` where
+    ``n`` counts the calls, so a new renderer with the same seed reproduces the
+    same sequence of frames.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        width: int | None = None,
+        height: int | None = None,
+        K: np.ndarray | None = None,
+        noise: NoiseSpec | None = None,
+        lighting: LightingSpec | None = None,
+        seed: int | None = None,
+        tube_sides: int = 16,
+    ) -> None:
+        cam = world.scene.camera
+        self.world = world
+        self.width = int(width or cam.width)
+        self.height = int(height or cam.height)
+        self.K = np.asarray(cam.K if K is None else K, dtype=float)
+        if self.K.shape != (3, 3):
+            raise ValueError(f"K must be 3 x 3, got shape {self.K.shape}")
+        self.noise = noise or world.scene.noise
+        self.lighting = lighting or world.scene.lighting
+        self.seed = world.scene.seed if seed is None else int(seed)
+        self._frames = 0
+        self._build_scene(tube_sides)
+        self._build_rays()
+        self._build_texture()
+
+    # --- set-up -------------------------------------------------------------------------
+    def _build_scene(self, tube_sides: int) -> None:
+        self.scene = o3d.t.geometry.RaycastingScene()
+        objs = self.world.objects(tube_sides)
+        self.objects = objs
+        n = len(objs)
+        self._class_lut = np.zeros(n + 1, np.uint8)
+        self._instance_lut = np.zeros(n + 1, np.uint16)
+        self._albedo_lut = np.zeros((n + 1, 3), np.float32)
+        self._tri_offset = np.zeros(n + 1, np.int64)
+        tris, normals = [], []
+        v_off = t_off = 0
+        for obj in objs:
+            gid = self.scene.add_triangles(obj.mesh.vertices, obj.mesh.triangles)
+            self._class_lut[gid] = _KIND_CLASS[obj.kind]
+            self._instance_lut[gid] = obj.index + 1 if obj.kind == "cable" else 0
+            self._albedo_lut[gid] = np.asarray(obj.color, np.float32) / 255.0
+            self._tri_offset[gid] = t_off
+            tris.append(obj.mesh.triangles.astype(np.int64) + v_off)
+            normals.append(obj.mesh.vertex_normals)
+            v_off += len(obj.mesh.vertices)
+            t_off += len(obj.mesh.triangles)
+        self._all_tris = np.vstack(tris)
+        self._all_normals = np.vstack(normals).astype(np.float32)
+        self._plane_gid = next(i for i, o in enumerate(objs) if o.kind == "plane")
+
+    def _build_rays(self) -> None:
+        fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
+        u, v = np.meshgrid(
+            np.arange(self.width, dtype=np.float32), np.arange(self.height, dtype=np.float32)
+        )
+        self._dirs_cam = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1).astype(
+            np.float32
+        )
+        self._dir_norm = np.linalg.norm(self._dirs_cam, axis=-1).astype(np.float32)
+        table_rng = np.random.default_rng([self.seed, 11])
+        n = self.width * self.height
+        self._colour_table = table_rng.standard_normal(6 * n, dtype=np.float32)
+        self._depth_table = table_rng.standard_normal(2 * n, dtype=np.float32)
+
+    def _build_texture(self) -> None:
+        plane = self.world.scene.plane
+        self._tex_res = 0.001
+        shape = (
+            int(np.ceil(plane.size[0] / self._tex_res)) + 2,
+            int(np.ceil(plane.size[1] / self._tex_res)) + 2,
+        )
+        rng = np.random.default_rng([self.seed, 7])
+        field = gaussian_filter(rng.standard_normal(shape), plane.texture_scale / self._tex_res)
+        field /= max(float(np.abs(field).max()), 1e-12)
+        self._texture = (1.0 + plane.texture_amplitude * field).astype(np.float32)
+
+    # --- casting ------------------------------------------------------------------------
+    def rays(self, world_T_camera: np.ndarray) -> np.ndarray:
+        """(H, W, 6) float32 rays (origin, direction with unit camera z) for a pose."""
+        T = np.asarray(world_T_camera, dtype=np.float32)
+        if T.shape != (4, 4):
+            raise ValueError(f"world_T_camera must be 4 x 4, got shape {T.shape}")
+        rays = np.empty((self.height, self.width, 6), np.float32)
+        rays[..., :3] = T[:3, 3]
+        rays.reshape(-1, 6)[:, 3:] = self._dirs_cam.reshape(-1, 3) @ T[:3, :3].T
+        return rays
+
+    def cast(self, rays: np.ndarray) -> dict[str, np.ndarray]:
+        """Cast rays (..., 6): t_hit, geometry_ids, primitive_ids, primitive_uvs, normals."""
+        out = self.scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays, np.float32)))
+        return {k: v.numpy() for k, v in out.items()}
+
+    def kind_of(self, geometry_ids: np.ndarray) -> np.ndarray:
+        """CLASS_* of each geometry id (background for no hit)."""
+        return self._class_lut[np.minimum(geometry_ids, len(self.objects))]
+
+    def instance_of(self, geometry_ids: np.ndarray) -> np.ndarray:
+        """Cable index + 1 of each geometry id, 0 when it is not a cable."""
+        return self._instance_lut[np.minimum(geometry_ids, len(self.objects))]
+
+    # --- rendering ----------------------------------------------------------------------
+    def render(self, world_T_camera: np.ndarray, rng: np.random.Generator | None = None) -> Render:
+        """Render colour, depth and per-pixel ground truth from ``world_T_camera``."""
+        if rng is None:
+            rng = np.random.default_rng([self.seed, self._frames])
+        self._frames += 1
+        rays = self.rays(world_T_camera)
+        hit = self.cast(rays)
+        gid = np.minimum(hit["geometry_ids"], len(self.objects)).astype(np.intp)
+        z = hit["t_hit"]
+        valid = np.isfinite(z)
+        z = np.where(valid, z, np.float32(0.0))
+        classes = self._class_lut[gid]
+        instances = self._instance_lut[gid]
+        dirs = rays[..., 3:]
+        normals, n_dot_d = self._normals(hit, gid, classes, dirs)
+        points = rays[..., :3] + dirs * z[..., None]
+        rgb_f, glare_w = self._shade(gid, classes, normals, points)
+        glare = glare_w > 0.5
+        rgb = self._add_colour_noise(rgb_f, rng)
+        depth = self._depth(z, valid, n_dot_d, rgb_f, glare, rng)
+        return Render(
+            rgb,
+            depth,
+            classes,
+            instances,
+            glare,
+            self.K.copy(),
+            np.asarray(world_T_camera, float).copy(),
+        )
+
+    def _normals(self, hit, gid, classes, dirs) -> tuple[np.ndarray, np.ndarray]:
+        """Unit normals facing the camera (smooth on cables) and their dot with the rays."""
+        normals = hit["primitive_normals"]
+        cable = classes == CLASS_CABLE
+        if cable.any():
+            tri = self._tri_offset[gid[cable]] + hit["primitive_ids"][cable].astype(np.int64)
+            corner = self._all_normals[self._all_tris[tri]]  # (M, 3, 3)
+            uv = hit["primitive_uvs"][cable]
+            w0 = 1.0 - uv[:, 0] - uv[:, 1]
+            n = w0[:, None] * corner[:, 0] + uv[:, :1] * corner[:, 1] + uv[:, 1:] * corner[:, 2]
+            n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+            normals = normals.copy()
+            normals[cable] = n
+        n_dot_d = np.einsum("hwc,hwc->hw", normals, dirs)
+        sign = np.where(n_dot_d > 0, np.float32(-1.0), np.float32(1.0))
+        return normals * sign[..., None], np.abs(n_dot_d)
+
+    def _shade(self, gid, classes, normals, points) -> tuple[np.ndarray, np.ndarray]:
+        light = np.asarray(self.lighting.direction, np.float32)
+        light /= np.linalg.norm(light)
+        shade = normals.reshape(-1, 3) @ light
+        np.maximum(shade, 0.0, out=shade)
+        shade *= np.float32(self.lighting.diffuse)
+        shade += np.float32(self.lighting.ambient)
+        shade = shade.reshape(classes.shape)
+        # procedural texture of the support plane, looked up at every hit's plane coordinates
+        R = self.world.world_T_plane[:3, :3].astype(np.float32)
+        t = self.world.world_T_plane[:3, 3].astype(np.float32)
+        half = (self.world.plane_size / 2).astype(np.float32)
+        uv = (points.reshape(-1, 3) - t) @ R[:, :2]
+        iu = ((uv[:, 0] + half[0]) * np.float32(1 / self._tex_res)).astype(np.intp)
+        iv = ((uv[:, 1] + half[1]) * np.float32(1 / self._tex_res)).astype(np.intp)
+        np.clip(iu, 0, self._texture.shape[0] - 1, out=iu)
+        np.clip(iv, 0, self._texture.shape[1] - 1, out=iv)
+        tex = self._texture[iu, iv].reshape(classes.shape)
+        shade = np.where(classes == CLASS_PLANE, shade * tex, shade)
+        rgb = self._albedo_lut[gid] * shade[..., None]
+        glare_w = np.zeros(classes.shape, np.float32)
+        cable = classes == CLASS_CABLE
+        if self.world.glare and cable.any():
+            n = self.world.plane_normal
+            p = points[cable]
+            w = np.zeros(len(p), np.float32)
+            for g in self.world.glare:
+                rel = p - g.center
+                rel -= np.outer(rel @ n, n)
+                r = np.linalg.norm(rel, axis=1) / g.radius
+                # full strength inside 70 % of the radius, smooth fall-off to the rim
+                edge = np.clip((1.0 - r) / 0.3, 0.0, 1.0)
+                w = np.maximum(w, g.strength * edge * edge * (3 - 2 * edge))
+            glare_w[cable] = w
+            plane_rgb = self._albedo_lut[self._plane_gid] * (
+                self.lighting.ambient + self.lighting.diffuse * max(float(n @ light), 0.0)
+            )
+            rgb[cable] = (1 - w[:, None]) * rgb[cable] + w[:, None] * plane_rgb
+        return rgb, glare_w
+
+    def _noise(self, table: np.ndarray, shape: tuple[int, ...], rng) -> np.ndarray:
+        """A frame of i.i.d. N(0, 1) noise: a slice of a pre-drawn table at a random offset.
+
+        Drawing ~3 M normals costs ~40 ms a frame; a random window into a
+        table of twice the size keeps every frame's noise i.i.d. Gaussian and
+        reproducible per seed at the cost of nothing.
+        """
+        n = int(np.prod(shape))
+        start = int(rng.integers(0, len(table) - n + 1))
+        return table[start : start + n].reshape(shape)
+
+    def _add_colour_noise(self, rgb_f: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        out = rgb_f * np.float32(255.0)
+        if self.noise.color_sigma > 0:
+            out += self._noise(self._colour_table, out.shape, rng) * np.float32(
+                self.noise.color_sigma
+            )
+        out += np.float32(0.5)
+        np.clip(out, 0, 255, out=out)
+        return out.astype(np.uint8)
+
+    def _depth(self, z, valid, n_dot_d, rgb_f, glare, rng) -> np.ndarray:
+        nz = self.noise
+        drop = ~valid
+        jump = nz.edge_jump_m
+        dz_x = np.abs(np.diff(z, axis=1)) > jump
+        dz_y = np.abs(np.diff(z, axis=0)) > jump
+        edge = np.zeros_like(drop)
+        edge[:, 1:] |= dz_x
+        edge[:, :-1] |= dz_x
+        edge[1:, :] |= dz_y
+        edge[:-1, :] |= dz_y
+        if nz.edge_band_px > 1:
+            k = np.ones((2 * nz.edge_band_px - 1,) * 2, np.uint8)
+            edge = cv2.dilate(edge.view(np.uint8), k).astype(bool)
+        drop |= edge
+        drop |= n_dot_d < self._dir_norm * np.float32(np.cos(np.radians(nz.grazing_deg)))
+        drop |= glare
+        if nz.dark_dropout > 0:
+            luminance = rgb_f @ np.array([0.299, 0.587, 0.114], np.float32)
+            p = nz.dark_dropout * (1.0 - np.clip(luminance, 0, 1)) ** 4
+            drop |= rng.random(z.shape, dtype=np.float32) < p
+        sigma = z * z * np.float32(nz.depth_sigma_d_px / (nz.depth_focal_px * nz.depth_baseline_m))
+        depth = z + sigma * self._noise(self._depth_table, z.shape, rng)
+        drop |= (depth < nz.depth_min_m) | (depth > nz.depth_max_m)
+        if nz.depth_quantize_mm:
+            depth = np.rint(depth * 1000.0) / 1000.0
+        depth[drop] = 0.0
+        return depth.astype(np.float32)

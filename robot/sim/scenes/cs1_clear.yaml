@@ -1,0 +1,36 @@
+# CS1 (i) of the paper: one cable crossing itself on a shelf inclined 20 degrees.
+name: cs1_clear
+description: One cable crossing itself on a plane inclined 20 deg about its long side.
+seed: 101
+plane:
+  center: [0.42, 0.0, 0.1]
+  rpy_deg: [20.0, 0.0, 90.0]
+  size: [0.4, 0.3]
+  color: [196, 178, 150]
+cables:
+- name: cable0
+  radius: 0.004
+  color: [30, 30, 32]
+  control_points:
+  - [-0.089, -0.053]
+  - [-0.03, -0.007]
+  - [0.03, 0.04]
+  - [0.069, 0.033]
+  - [0.076, -0.007]
+  - [0.043, -0.033]
+  - [0.01, -0.007]
+  - [-0.016, 0.04]
+  - [-0.049, 0.066]
+  connectors:
+    start:
+      length: 0.02
+      radius: 0.006
+      color: [200, 200, 205]
+    end:
+      length: 0.02
+      radius: 0.006
+      color: [200, 200, 205]
+camera:
+  position: [0.42, 0.0, 0.52]
+  look_at: [0.42, 0.0, 0.1]
+  up_hint: [1.0, 0.0, 0.0]
