@@ -61,7 +61,8 @@ def test_rotation_about_normal_keeps_z_and_turns_y_by_theta():
     R = orientation_along(z, [1.0, 0.0, 0.0])
     Rr = rotate_about_normal(R, math.radians(15))
     assert np.allclose(Rr[:, 2], z)
-    assert math.isclose(math.degrees(math.acos(np.clip(Rr[:, 1] @ R[:, 1], -1, 1))), 15.0, abs_tol=1e-9)
+    turned = math.degrees(math.acos(np.clip(Rr[:, 1] @ R[:, 1], -1, 1)))
+    assert math.isclose(turned, 15.0, abs_tol=1e-9)
     # positive θ turns y toward -x of the pad, i.e. counter-clockwise about z
     assert np.cross(R[:, 1], Rr[:, 1]) @ z > 0
 

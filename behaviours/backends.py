@@ -1,0 +1,156 @@
+"""What the leaves are given: devices, the motion layer, the recorder, parameters.
+
+The runner (app layer) builds one :class:`Backends` and the tree builder
+injects it into every leaf through ``functools.partial`` factories. Leaves only
+see the Protocols below, never a concrete driver or ``robot.sim``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from robot.interfaces import Camera, Clock, MotionHandle, TactileFrame, TactileSensor
+
+MODES = ("paper", "default")
+
+
+@runtime_checkable
+class MotionController(Protocol):
+    """The motion layer (``robot/motion.py``): every call returns a non-blocking handle."""
+
+    def move_to(self, world_T_frame: np.ndarray, frame: str) -> MotionHandle: ...
+
+    def move_linear(self, world_T_frame: np.ndarray, frame: str) -> MotionHandle: ...
+
+    def guarded_move(
+        self,
+        direction_world: np.ndarray,
+        speed: float,
+        max_distance: float,
+        stop_predicate: Callable[[TactileFrame], bool],
+        frame: str,
+    ) -> MotionHandle: ...
+
+    def set_plane(self, point: np.ndarray, normal: np.ndarray) -> None: ...
+
+
+@runtime_checkable
+class Recorder(Protocol):
+    """Where leaves put what the run record keeps (the app implements it over the record)."""
+
+    def event(self, kind: str, **fields: Any) -> None: ...
+
+    def touch(self, record: dict) -> None: ...
+
+    def save_image(self, name: str, array: np.ndarray) -> None: ...
+
+    def save_cloud(
+        self, name: str, points: np.ndarray, colors: np.ndarray | None = None
+    ) -> None: ...
+
+    def save_json(self, name: str, obj: Any) -> None: ...
+
+
+class MemoryRecorder:
+    """A :class:`Recorder` that keeps everything in lists (tests, dry runs)."""
+
+    def __init__(self) -> None:
+        self.events: list[dict] = []
+        self.touches: list[dict] = []
+        self.images: dict[str, np.ndarray] = {}
+        self.clouds: dict[str, np.ndarray] = {}
+        self.json: dict[str, Any] = {}
+
+    def event(self, kind: str, **fields: Any) -> None:
+        self.events.append({"kind": kind, **fields})
+
+    def touch(self, record: dict) -> None:
+        self.touches.append(record)
+
+    def save_image(self, name: str, array: np.ndarray) -> None:
+        self.images[name] = np.asarray(array)
+
+    def save_cloud(self, name: str, points: np.ndarray, colors: np.ndarray | None = None) -> None:
+        self.clouds[name] = np.asarray(points)
+
+    def save_json(self, name: str, obj: Any) -> None:
+        self.json[name] = obj
+
+    def kinds(self, kind: str) -> list[dict]:
+        return [e for e in self.events if e["kind"] == kind]
+
+
+@dataclass(frozen=True)
+class ExplorationParams:
+    """The seed's parameter table plus the choices where the seed is silent.
+
+    Seed (Tab. I): ``d_min``, ``d_m``, ``t_P``, ``t_H`` (m), ``delta_y``,
+    ``delta_z`` (m), ``theta`` (rad; the table's 15°). ``mode`` is ``paper``
+    (the seed exactly) or ``default`` (the project's method).
+    Beyond the seed: ``safe_height_m`` above the plane for lateral moves,
+    ``max_steps_per_endpoint``, ``rotation_cone`` (rad, half-angle of the
+    rotation search), ``touch_threshold_m`` (deformation that counts as a
+    touch), ``descent_speed_m_s`` and ``max_descent_m`` (below the safe
+    height) of a descent, ``touch_retries`` (extra tries of a failed touch),
+    ``hover_height_m`` for the inspection pass, ``pad_pitch_m`` (taxel pitch).
+    """
+
+    mode: str = "default"
+    d_min: float = 0.015
+    d_m: float = 0.020
+    t_P: float = 0.008
+    t_H: float = 0.0011
+    delta_y: float = 0.010
+    delta_z: float = 0.0015
+    theta: float = math.radians(15.0)
+    safe_height_m: float = 0.02
+    max_steps_per_endpoint: int = 40
+    rotation_cone: float = math.radians(60.0)
+    touch_threshold_m: float = 0.0002
+    descent_speed_m_s: float = 0.02
+    max_descent_m: float = 0.04
+    touch_retries: int = 2
+    hover_height_m: float = 0.02
+    pad_pitch_m: float = 0.004
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"ExplorationParams.mode must be one of {MODES}, got {self.mode!r}")
+        for name in (
+            "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
+            "rotation_cone", "touch_threshold_m", "descent_speed_m_s", "max_descent_m",
+            "hover_height_m", "pad_pitch_m",
+        ):  # fmt: skip
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"ExplorationParams.{name} must be finite and > 0, got {value}")
+        if self.max_steps_per_endpoint < 1:
+            raise ValueError("ExplorationParams.max_steps_per_endpoint must be >= 1")
+        if self.touch_retries < 0:
+            raise ValueError("ExplorationParams.touch_retries must be >= 0")
+
+
+Segmenter = Callable[..., Any]
+"""``segment(rgb, depth_m, K, prompt) -> SegmentationResult`` (perception/segmentation.py)."""
+
+
+@dataclass
+class Backends:
+    """Everything a leaf may use, filled by the runner (or by tests with fakes)."""
+
+    camera: Camera
+    motion: MotionController
+    tactile: TactileSensor
+    clock: Clock
+    recorder: Recorder = field(default_factory=MemoryRecorder)
+    params: ExplorationParams = field(default_factory=ExplorationParams)
+    segmenter: Segmenter | None = None
+    ground_truth: Any | None = None
+    prompt: str = "shelf and cables"
+    pad_frame: str = "pad"
+    camera_frame: str = "camera"

@@ -1,0 +1,218 @@
+"""Leaves of Algorithm 1's per-cluster chain: skeleton → cloud → sort → merge → B-spline.
+
+Each reads and updates the ``cable`` port (a :class:`CableWork`) and records
+the point cloud of its stage (``clouds/cable<i>_<stage>.ply``).
+"""
+
+from __future__ import annotations
+
+import typing
+
+import numpy as np
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from behaviours.base import Leaf
+from behaviours.state import CableWork, endpoint_tasks
+from perception import cloud, deprojection, ordering, pipeline, skeleton, skeleton_graph, spline
+from perception.plane import Plane
+from robot.interfaces import RGBDFrame
+
+VISUAL = pipeline.VisualParams()  # the visual pipeline's own defaults (step, ordering)
+CABLE_IN = {"cable": PortInformation(CableWork, description="the cluster being rebuilt")}
+
+
+class _CableLeaf(Leaf):
+    INPUT_PORTS: typing.ClassVar = CABLE_IN
+    OUTPUT_PORTS: typing.ClassVar = {}
+    STAGE = "cable"
+
+    @property
+    def cable(self) -> CableWork:
+        return self.get_input("cable")
+
+    def save(self, stage: str, points: np.ndarray) -> None:
+        self.backends.recorder.save_cloud(f"clouds/cable{self.cable.index}_{stage}.ply", points)
+
+
+class Skeletonize(_CableLeaf):
+    """``Skeletonization`` (scikit-image) of the cluster mask; FAILURE "empty skeleton"."""
+
+    def step(self) -> Status:
+        c = self.cable
+        c.skeleton = skeleton.skeletonize(c.mask)
+        c.skeleton_px = skeleton.skeleton_pixels(c.skeleton)
+        if len(c.skeleton_px) < 2:
+            return self.fail(f"cable {c.index}: empty skeleton")
+        return Status.SUCCESS
+
+
+class ToPointCloud(_CableLeaf):
+    """``ImageToPointCloud`` of the skeleton, and the cable radius.
+
+    ``paper``: every skeleton pixel with its depth (the ray on the plane where
+    depth is missing). ``default``: the skeleton is first traced into ordered
+    chains through crossings (``trace_skeleton``) and each chain pixel's ray is
+    intersected with the plane lifted by the cable diameter (the cable's top),
+    which is insensitive to depth noise. FAILURE "no 3-D points".
+    """
+
+    INPUT_PORTS: typing.ClassVar = {
+        **CABLE_IN,
+        "frame": PortInformation(RGBDFrame),
+        "plane": PortInformation(Plane),
+    }
+
+    def step(self) -> Status:
+        c, f, plane = self.cable, self.get_input("frame"), self.get_input("plane")
+        c.radius_m = pipeline.cable_radius_m(c.mask, c.skeleton, f.depth_m, f.K, f.camera_pose,
+                                             plane)
+        if self.params.mode == "paper":
+            d = deprojection.deproject_pixels(c.skeleton_px, f.depth_m, f.K, f.camera_pose,
+                                              plane=plane)
+            pts = d.points[np.isfinite(d.points).all(axis=1)]
+            c.chains = []
+        else:
+            rpx = skeleton.radius_px(c.mask, c.skeleton)
+            trace = skeleton_graph.trace_skeleton(c.skeleton, rpx)
+            c.chains = []
+            for chain in trace.chains:
+                d = deprojection.deproject_pixels(chain, np.zeros((1, 1)), f.K, f.camera_pose,
+                                                  plane, use_depth=False,
+                                                  plane_offset_m=2.0 * c.radius_m)
+                q = d.points[np.isfinite(d.points).all(axis=1)]
+                if len(q) >= 2:
+                    c.chains.append(q)
+            pts = np.vstack(c.chains) if c.chains else np.zeros((0, 3))
+        c.skeleton_points = pts
+        self.save("skeleton", pts)
+        return Status.SUCCESS if len(pts) >= 2 else self.fail(f"cable {c.index}: no 3-D points")
+
+
+class DownsampleAndFilter(_CableLeaf):
+    """``DownsampleAndFilter``.
+
+    ``paper``: voxel centroids of edge d_m, then points closer than t_P merged.
+    ``default``: each ordered chain resampled every ``step_m`` of arc length
+    (keeps the order and the chain's ends).
+    """
+
+    def step(self) -> Status:
+        c = self.cable
+        if self.params.mode == "paper":
+            c.down_points = cloud.downsample_and_filter(c.skeleton_points, self.params.d_m,
+                                                        self.params.t_P)
+        else:
+            step_m = VISUAL.step_m
+            c.chains = [cloud.resample_chain(ch, step_m) for ch in c.chains]
+            c.down_points = np.vstack(c.chains) if c.chains else np.zeros((0, 3))
+        self.save("down", c.down_points)
+        return Status.SUCCESS
+
+
+class ProjectOnPlane(_CableLeaf):
+    """``PlaneProjection`` along ẑ (``default``: onto the cable axis, the plane + radius;
+    chains shorter than ``min_chain_length_m`` are dropped)."""
+
+    INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
+
+    def step(self) -> Status:
+        c, plane = self.cable, self.get_input("plane")
+        if self.params.mode == "paper":
+            c.proj_points = cloud.project_on_plane(c.down_points, plane)
+        else:
+            chains = [cloud.project_on_plane(ch, plane, offset_m=c.radius_m) for ch in c.chains]
+            c.chains = [ch for ch in chains
+                        if cloud.arc_length(ch)[-1] >= VISUAL.min_chain_length_m]
+            c.proj_points = np.vstack(c.chains) if c.chains else np.zeros((0, 3))
+        self.save("proj", c.proj_points)
+        return Status.SUCCESS
+
+
+class DetectEndpoints(_CableLeaf):
+    """``EndpointsDetection`` (first sort) → P_sorted, E and the endpoint tasks.
+
+    ``paper``: the seed's sort of P_proj; ``default``: the traced chains
+    linked by ``ordering_from_segments``. SUCCESS with ``endpoints`` (list of
+    :class:`EndpointTask`); FAILURE "no segment found".
+    """
+
+    INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
+    OUTPUT_PORTS: typing.ClassVar = {"endpoints": PortInformation(list)}
+
+    def step(self) -> Status:
+        c, normal = self.cable, self.get_input("plane").normal
+        if self.params.mode == "paper":
+            o = ordering.detect_endpoints(c.proj_points, "paper", VISUAL.paper_ordering, normal)
+        else:
+            o = ordering.ordering_from_segments(c.chains, "default", VISUAL.default_ordering,
+                                                normal)
+        if not o.found:
+            return self.fail(f"cable {c.index}: no segment found")
+        c.ordering, c.segments = o, list(o.segments)
+        c.sorted_points, c.endpoints = o.sorted_points, np.asarray(o.endpoints)
+        self.save("sorted", c.sorted_points)
+        self.backends.recorder.save_json(f"endpoints/cable{c.index}_first.json", _ordering_json(o))
+        tasks = endpoint_tasks(c, o)
+        self.feedback_message = f"{len(o.segments)} segments, {len(tasks)} endpoints"
+        self._set_output("endpoints", tasks)
+        return Status.SUCCESS
+
+
+class MergeTactile(_CableLeaf):
+    """P_merged ← P_sorted ∪ P_tactile."""
+
+    def step(self) -> Status:
+        c = self.cable
+        c.merged_points = np.vstack([c.sorted_points.reshape(-1, 3), c.tactile_array()])
+        self.save("tactile", c.tactile_array())
+        self.save("merged", c.merged_points)
+        return Status.SUCCESS
+
+
+class SortMerged(_CableLeaf):
+    """Second ``EndpointsDetection`` on P_merged → the ordered points of the cable.
+
+    The ordered points are the longest chain's segments in order (gaps
+    bridged by the spline). FAILURE when nothing can be sorted.
+    """
+
+    INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
+
+    def step(self) -> Status:
+        c = self.cable
+        o = ordering.detect_endpoints(c.merged_points, self.params.mode,
+                                      _ordering_params(self.params.mode),
+                                      normal=self.get_input("plane").normal)
+        if not o.found:
+            return self.fail(f"cable {c.index}: merged cloud could not be sorted")
+        c.final_ordering = o
+        lengths = [sum(len(o.segments[k]) for k in ch) for ch in o.chains]
+        c.final_points = o.chain_points(int(np.argmax(lengths)))
+        self.backends.recorder.save_json(f"endpoints/cable{c.index}_second.json",
+                                         _ordering_json(o))
+        return Status.SUCCESS
+
+
+class FitBSpline(_CableLeaf):
+    """``BSplineInterpolation`` of the sorted merged points → the cable model."""
+
+    def step(self) -> Status:
+        c = self.cable
+        c.spline = spline.fit_bspline(c.final_points)
+        self.save("interpolated", c.spline.samples)
+        return Status.SUCCESS
+
+
+def _ordering_params(mode: str) -> ordering.OrderingParams:
+    return VISUAL.paper_ordering if mode == "paper" else VISUAL.default_ordering
+
+
+def _ordering_json(o: ordering.Ordering) -> dict:
+    return {
+        "mode": o.mode,
+        "endpoints": np.asarray(o.endpoints).tolist(),
+        "segments": [np.asarray(s).tolist() for s in o.segments],
+        "chains": o.chains,
+        "gaps": [{"endpoints": list(g.endpoints), "length_m": g.length_m} for g in o.gaps],
+    }

@@ -1,0 +1,526 @@
+"""Leaves of the exploration subtree (the seed's Algorithm 2, one endpoint).
+
+All of them read (and the first one writes) the ``state`` port, an
+:class:`~behaviours.state.ExplorationState`; the geometry is in
+``perception/exploration.py``, the tactile-map maths in ``perception/tactile.py``.
+Each step of the loop: ComputeExplorationPoint → MoveAbove → BiasTactile →
+Descend → ReadTactileMap → ClassifyContact → (cable) AddTactilePoint →
+CheckStop | (no cable) RotateSearch → ExplorationFinished.
+"""
+
+from __future__ import annotations
+
+import typing
+
+import numpy as np
+from py_trees.common import Status
+from py_trees.ports import NoDataAvailable, PortInformation
+
+from behaviours.base import Leaf
+from behaviours.state import EndpointTask, ExplorationState
+from perception import exploration as geo
+from perception import tactile
+from perception.plane import Plane
+from robot.interfaces import MotionHandle, MotionStatus, SensorUnavailable
+
+STATE_IN: dict = {"state": PortInformation(ExplorationState, description="Algorithm 2 loop state")}
+_UNREACHABLE = (MotionStatus.UNREACHABLE, MotionStatus.REFUSED)
+
+
+def pad_pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+class _StateLeaf(Leaf):
+    INPUT_PORTS: typing.ClassVar = STATE_IN
+    OUTPUT_PORTS: typing.ClassVar = {}
+    STAGE = "explore"
+
+    @property
+    def state(self) -> ExplorationState:
+        return self.get_input("state")
+
+    def fail_as(self, kind: str, reason: str) -> Status:
+        """FAILURE, remembering in the state what kind of failure it was."""
+        try:
+            st = self.state
+        except NoDataAvailable:
+            return self.fail(reason)
+        st.failure, st.failure_reason = kind, reason
+        return self.fail(reason)
+
+
+class _MotionLeaf(_StateLeaf):
+    """Runs a queue of motions one after the other; FAILURE names how a motion ended."""
+
+    def start(self) -> None:
+        self._queue: list[typing.Callable[[], MotionHandle]] = list(self.motions())
+        self._handle: MotionHandle | None = None
+
+    def motions(self) -> list[typing.Callable[[], MotionHandle]]:
+        raise NotImplementedError
+
+    def step(self) -> Status:
+        if self._handle is None or self._handle.done():
+            if self._handle is not None:
+                result = self._handle.result()
+                if result.status != MotionStatus.SUCCEEDED:
+                    kind = "unreachable" if result.status in _UNREACHABLE else "fault"
+                    return self.fail_as(kind, f"{kind}: {result.status} {result.reason}".strip())
+            if not self._queue:
+                self._handle = None
+                return self.finished()
+            try:
+                self._handle = self._queue.pop(0)()
+            except Exception as e:  # the safety layer refuses before anything moves
+                self._handle = None
+                return self.fail_as("unreachable", f"refused: {type(e).__name__}: {e}")
+        return Status.RUNNING
+
+    def finished(self) -> Status:
+        return Status.SUCCESS
+
+    def cancel(self) -> None:
+        if getattr(self, "_handle", None) is not None and not self._handle.done():
+            self._handle.cancel()
+
+
+class BeginExploration(Leaf):
+    """Set up Algorithm 2 for one endpoint: R_d from ẑ and the previous sorted point.
+
+    SUCCESS at once (state written). If the endpoint was already reached by an
+    earlier exploration (no longer an endpoint), the state is born ``done``.
+    """
+
+    INPUT_PORTS: typing.ClassVar = {
+        "endpoint": PortInformation(EndpointTask, description="the endpoint to explore from"),
+        "plane": PortInformation(Plane, description="the support plane"),
+    }
+    OUTPUT_PORTS: typing.ClassVar = {"state": PortInformation(ExplorationState)}
+    STAGE = "explore"
+
+    def step(self) -> Status:
+        task: EndpointTask = self.get_input("endpoint")
+        plane: Plane = self.get_input("plane")
+        p = self.params
+        R_d = geo.orientation_from(plane.normal, task.previous_point, task.point)
+        schedule = geo.RotationSchedule(p.theta, p.rotation_cone, p.mode)
+        schedule.reset(R_d)
+        point = geo.project_on_plane(task.point, plane.point, plane.normal)
+        state = ExplorationState(
+            task=task, plane=plane, schedule=schedule, R_d=R_d, last_point=point,
+            history=[np.asarray(q, dtype=float) for q in task.history],
+        )
+        if task.index in task.cable.reached:
+            state.finish(f"endpoint {task.index} already reached from another endpoint")
+        self.backends.motion.set_plane(plane.point, plane.normal)
+        self.set_endpoint_progress({"cable": task.cable.index, "endpoint": task.index})
+        self.backends.recorder.event("explore_start", cable=task.cable.index,
+                                     endpoint=task.index, point=point.tolist(),
+                                     t=self.backends.clock.now())
+        self._set_output("state", state)
+        return Status.SUCCESS
+
+
+class ComputeExplorationPoint(_StateLeaf):
+    """t_e ← last point + Δy along R_d's y, on the plane; pose above it at the safe height.
+
+    SUCCESS (one more step counted); never FAILURE unless the state is broken.
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        st.steps += 1
+        pl = st.plane
+        target = geo.exploration_point(st.last_point, st.R_d, self.params.delta_y)
+        st.target_point = geo.project_on_plane(target, pl.point, pl.normal)
+        above = st.target_point + self.params.safe_height_m * pl.normal
+        st.pose_above = pad_pose(st.R_d, above)
+        st.touched, st.decision, st.failure, st.failure_reason = False, "", "", ""
+        st.tactile_map, st.contact_pose = None, None
+        self.feedback_message = f"step {st.steps}: target {np.round(st.target_point, 4).tolist()}"
+        return Status.SUCCESS
+
+
+class MoveAbove(_MotionLeaf):
+    """Go to the safe height over the exploration point, orientation R_d.
+
+    If the pad may be down (after a touch), it first rises straight up to the
+    safe height (no lateral move near the plane). RUNNING while moving;
+    SUCCESS there; FAILURE "unreachable: …" (IK/limits, nothing moved) or
+    "fault: …". Preempted: the motion is cancelled.
+    """
+
+    def motions(self) -> list:
+        st = self.state
+        mc, frame = self.backends.motion, self.backends.pad_frame
+        queue = []
+        if st.pad_down and st.contact_pose is not None:
+            lift = st.contact_pose.copy()
+            lift[:3, 3] = (geo.project_on_plane(lift[:3, 3], st.plane.point, st.plane.normal)
+                           + self.params.safe_height_m * st.plane.normal)
+            queue.append(lambda: mc.move_linear(lift, frame))
+        pose = st.pose_above
+        queue.append(lambda: mc.move_to(pose, frame))
+        return queue
+
+    def finished(self) -> Status:
+        self.state.pad_down = False
+        return Status.SUCCESS
+
+
+class BiasTactile(_StateLeaf):
+    """Re-bias the pad in the air, then wait for a fresh frame.
+
+    RUNNING until a frame newer than the bias arrives; SUCCESS then; FAILURE
+    "sensor unavailable: …" if the sensor reports so or no frame comes within
+    ``timeout_s``.
+    """
+
+    def __init__(self, name: str, backends, timeout_s: float = 0.2, **kwargs) -> None:
+        super().__init__(name=name, backends=backends, **kwargs)
+        self.timeout_s = float(timeout_s)
+
+    def start(self) -> None:
+        self._t0 = self.backends.clock.now()
+        self._biased = False
+
+    def step(self) -> Status:
+        sensor = self.backends.tactile
+        if not self._biased:
+            latest = sensor.latest()
+            if isinstance(latest, SensorUnavailable):
+                return self.fail_as("sensor", f"sensor unavailable: {latest.reason}")
+            sensor.compute_bias()
+            self._biased = True
+            self._t_bias = self.backends.clock.now()
+            return Status.RUNNING
+        latest = sensor.latest()
+        if isinstance(latest, SensorUnavailable):
+            return self.fail_as("sensor", f"sensor unavailable: {latest.reason}")
+        if latest.timestamp > self._t_bias:
+            return Status.SUCCESS
+        if self.backends.clock.now() - self._t0 > self.timeout_s:
+            return self.fail_as("sensor", f"sensor unavailable: no frame for {self.timeout_s} s")
+        return Status.RUNNING
+
+
+class Descend(_StateLeaf):
+    """Descend along -ẑ until the pad touches.
+
+    * ``default`` mode: one guarded move, its stop predicate (the touch test)
+      checked by the motion layer at the tactile rate.
+    * ``paper`` mode: linear steps of Δz, each followed by a touch check.
+
+    SUCCESS when touched (contact pose stored) or when the full descent found
+    nothing (``touched`` false: "no contact"); FAILURE "fault: …" /
+    "sensor unavailable: …" (retried by the tree). Preempted: motion cancelled.
+    """
+
+    def start(self) -> None:
+        st = self.state
+        st.pad_down = True
+        st.touched = False
+        self._handle: MotionHandle | None = None
+        self._pose = st.pose_above.copy()
+        self._travel = 0.0
+        self._limit = self.params.safe_height_m + self.params.max_descent_m
+        n = st.plane.normal
+        thr = self.params.touch_threshold_m
+        if self.params.mode == "default":
+            self._handle = self.backends.motion.guarded_move(
+                -n, self.params.descent_speed_m_s, self._limit,
+                lambda frame: tactile.is_touch(frame.deformation_m, thr), self.backends.pad_frame)
+        else:
+            self._next_paper_step()
+
+    def _next_paper_step(self) -> None:
+        dz = self.params.delta_z
+        self._pose = self._pose.copy()
+        self._pose[:3, 3] -= dz * self.state.plane.normal
+        self._travel += dz
+        self._handle = self.backends.motion.move_linear(self._pose, self.backends.pad_frame)
+
+    def step(self) -> Status:
+        if not self._handle.done():
+            return Status.RUNNING
+        result = self._handle.result()
+        st = self.state
+        if self.params.mode == "default":
+            if result.status == MotionStatus.TRIGGERED:
+                st.touched = True
+                st.contact_pose = np.asarray(result.extra.get("stop_pose", self._pose))
+                st.contact_time = self.backends.clock.now()
+                return Status.SUCCESS
+            if result.status in (MotionStatus.MAX_DISTANCE, MotionStatus.SUCCEEDED):
+                st.contact_pose = st.pose_above.copy()
+                st.contact_pose[:3, 3] -= self._limit * st.plane.normal
+                self.feedback_message = "no contact"
+                return Status.SUCCESS
+            return self._motion_failure(result)
+        if result.status != MotionStatus.SUCCEEDED:
+            return self._motion_failure(result)
+        frame = self.backends.tactile.latest()
+        if isinstance(frame, SensorUnavailable):
+            return self.fail_as("sensor", f"sensor unavailable: {frame.reason}")
+        st.contact_pose = self._pose.copy()
+        if tactile.is_touch(frame.deformation_m, self.params.touch_threshold_m):
+            st.touched = True
+            st.contact_time = self.backends.clock.now()
+            return Status.SUCCESS
+        if self._travel + 1e-9 >= self._limit:
+            self.feedback_message = "no contact"
+            return Status.SUCCESS
+        self._next_paper_step()
+        return Status.RUNNING
+
+    def _motion_failure(self, result) -> Status:
+        text = f"{result.status} {result.reason}".strip()
+        if "sensor" in result.reason.lower():
+            return self.fail_as("sensor", f"sensor unavailable: {text}")
+        kind = "unreachable" if result.status in _UNREACHABLE else "fault"
+        return self.fail_as(kind, f"{kind}: {text}")
+
+    def cancel(self) -> None:
+        if getattr(self, "_handle", None) is not None and not self._handle.done():
+            self._handle.cancel()
+
+
+class ReadTactileMap(_StateLeaf):
+    """``AcquireTactileMap``: the first frame at or after the contact.
+
+    SUCCESS at once when there was no contact; RUNNING until a frame arrives;
+    FAILURE "sensor unavailable: …" when the sensor is down or silent for
+    ``timeout_s``.
+    """
+
+    def __init__(self, name: str, backends, timeout_s: float = 0.1, **kwargs) -> None:
+        super().__init__(name=name, backends=backends, **kwargs)
+        self.timeout_s = float(timeout_s)
+
+    def start(self) -> None:
+        self._t0 = self.backends.clock.now()
+
+    def step(self) -> Status:
+        st = self.state
+        if not st.touched:
+            return Status.SUCCESS
+        sensor = self.backends.tactile
+        latest = sensor.latest()
+        if isinstance(latest, SensorUnavailable):
+            return self.fail_as("sensor", f"sensor unavailable: {latest.reason}")
+        if latest.timestamp >= st.contact_time - 1e-9:
+            st.tactile_map = np.asarray(latest.deformation_m, dtype=float).copy()
+            return Status.SUCCESS
+        if self.backends.clock.now() - self._t0 > self.timeout_s:
+            return self.fail_as("sensor", f"sensor unavailable: no frame for {self.timeout_s} s")
+        return Status.RUNNING
+
+
+class ClassifyContact(_StateLeaf):
+    """indicator ‖H‖ vs t_H → decision ``cable`` / ``plane`` (``none`` without contact).
+
+    Records the touch (``touches.jsonl`` schema). Always SUCCESS.
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        task = st.task
+        point = None
+        if not st.touched or st.tactile_map is None:
+            st.decision, st.indicator = "none", 0.0
+        else:
+            st.indicator = tactile.indicator(st.tactile_map)
+            st.decision = "cable" if st.indicator > self.params.t_H else "plane"
+            task.cable.touches += 1
+        if st.decision == "cable":
+            c = tactile.contact_centroid(st.tactile_map, self.params.pad_pitch_m)
+            point = geo.tactile_point_to_world(st.contact_pose, c, st.plane.point, st.plane.normal)
+            if self.params.mode == "default":  # on the cable axis, like the visual points
+                point = point + task.cable.radius_m * st.plane.normal
+            st.new_points = [point]
+        else:
+            st.new_points = []
+        self.backends.recorder.touch({
+            "t": self.backends.clock.now(),
+            "cable": task.cable.index,
+            "endpoint": task.index,
+            "pad_pose": (st.pose_above if st.contact_pose is None else st.contact_pose).tolist(),
+            "tactile_map": None if st.tactile_map is None else st.tactile_map.tolist(),
+            "indicator": st.indicator,
+            "decision": st.decision,
+            "point": None if point is None else point.tolist(),
+        })
+        self.feedback_message = f"{st.decision} (indicator {st.indicator:.5f})"
+        return Status.SUCCESS
+
+
+class ProbeFailed(_StateLeaf):
+    """What to do when the probe failed: skip an unreachable point, abandon on faults.
+
+    ``unreachable`` → decision ``unreachable`` (the search rotates on);
+    a touch that kept failing (sensor/motion fault) → the endpoint is
+    abandoned (``done``, reason recorded). Always SUCCESS.
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        reason = st.failure_reason or "probe failed"
+        if st.failure == "unreachable":
+            st.decision = "unreachable"
+            self.backends.recorder.event("skip_point", cable=st.task.cable.index,
+                                         endpoint=st.task.index, reason=reason,
+                                         point=st.target_point.tolist())
+        else:
+            st.decision = "abandon"
+            st.finish(f"abandoned: {reason}")
+            st.task.cable.reasons.append(f"endpoint {st.task.index} abandoned: {reason}")
+        self.feedback_message = f"{st.decision}: {reason}"
+        return Status.SUCCESS
+
+
+class AddTactilePoint(_StateLeaf):
+    """On a ``cable`` contact: add p_new to P_tactile and orient R_d from the last two points.
+
+    ``paper``: R_d from (last point, p_new). ``default``: R_d along the
+    direction predicted from the curve so far (toward the matching endpoint
+    across the gap when known). FAILURE "not a cable contact" otherwise (so a
+    Selector falls through to RotateSearch).
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        if st.decision != "cable" or not st.new_points:
+            self.feedback_message = "not a cable contact"
+            return Status.FAILURE
+        p_new = st.new_points[0]
+        st.task.cable.tactile_points.append(p_new)
+        z = st.plane.normal
+        try:
+            if self.params.mode == "paper":
+                st.R_d = geo.orientation_from(z, st.last_point, p_new)
+            else:
+                hist = np.vstack([*st.history[-4:], p_new])
+                d = geo.predict_direction(hist, z, target=st.task.target,
+                                          target_tangent=st.task.target_tangent,
+                                          step=self.params.delta_y)
+                st.R_d = geo.orientation_along(z, d)
+        except ValueError:
+            pass  # p_new coincides with the last point: keep R_d
+        st.history.append(p_new)
+        st.last_point = p_new
+        st.schedule.reset(st.R_d)
+        self.feedback_message = f"added {np.round(p_new, 4).tolist()}"
+        return Status.SUCCESS
+
+
+class CheckStop(_StateLeaf):
+    """Stop if p_new is within d_min of another endpoint (which is then no longer one).
+
+    ``default`` also stops within d_min of any visual point of another segment
+    of the cable (the exploration has joined the seen cable). Always SUCCESS.
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        task, cable = st.task, st.task.cable
+        exclude = set(cable.reached) | {task.index}
+        k = geo.within(st.last_point, cable.endpoints, self.params.d_min, exclude=sorted(exclude))
+        if k is not None:
+            cable.reached.add(k)
+            cable.reached.add(task.index)
+            st.finish(f"reached endpoint {k}")
+        elif self.params.mode == "default":
+            own = np.asarray(task.history).reshape(-1, 3)
+            others = [s for s in cable.segments if not _same_chain(s, own)]
+            if others:
+                pts = np.vstack(others)
+                if geo.within(st.last_point, pts, self.params.d_min) is not None:
+                    cable.reached.add(task.index)
+                    st.finish("joined a seen segment")
+        self.feedback_message = st.reason if st.done else "go on"
+        return Status.SUCCESS
+
+
+def _same_chain(segment: np.ndarray, chain: np.ndarray) -> bool:
+    seg = np.asarray(segment).reshape(-1, 3)
+    return seg.shape == chain.shape and (np.allclose(seg, chain) or np.allclose(seg[::-1], chain))
+
+
+class RotateSearch(_StateLeaf):
+    """No cable here: R_d ← the next direction of the bounded rotation schedule.
+
+    When the schedule is exhausted the endpoint is a true end (``done``).
+    Always SUCCESS.
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        if st.done:  # abandoned: nothing to search
+            self.feedback_message = st.reason
+            return Status.SUCCESS
+        R = st.schedule.next()
+        if R is None:
+            st.task.cable.reached.add(st.task.index)
+            st.finish(f"true end: no cable within ±{np.degrees(self.params.rotation_cone):.0f}°")
+        else:
+            st.R_d = R
+        self.feedback_message = st.reason if st.done else f"rotate (try {st.schedule.tries})"
+        return Status.SUCCESS
+
+
+class ExplorationFinished(_StateLeaf):
+    """SUCCESS when this endpoint is done (or the step budget is spent), else FAILURE.
+
+    Used as the loop's exit test: under a ``Retry`` the FAILURE makes the
+    exploration step run again. Records ``explore_end`` once.
+    """
+
+    def step(self) -> Status:
+        st = self.state
+        if not st.done and st.steps >= self.params.max_steps_per_endpoint:
+            st.finish(f"step budget of {self.params.max_steps_per_endpoint} spent")
+        if not st.done:
+            self.feedback_message = "not done"
+            return Status.FAILURE
+        self.feedback_message = st.reason
+        self.backends.recorder.event("explore_end", cable=st.task.cable.index,
+                                     endpoint=st.task.index, reason=st.reason, steps=st.steps,
+                                     t=self.backends.clock.now())
+        return Status.SUCCESS
+
+
+class Retract(_MotionLeaf):
+    """Bring the pad straight up to the safe height over where it is.
+
+    SUCCESS at once when the pad is not down. RUNNING while rising; FAILURE
+    "fault: …" if the motion fails. Used as the post step of the scope.
+    """
+
+    INPUT_PORTS: typing.ClassVar = {
+        "state": PortInformation(ExplorationState, required=False),
+    }
+
+    def motions(self) -> list:
+        try:
+            st = self.state
+        except NoDataAvailable:  # no state yet: nothing was started, nothing to retract
+            return []
+        if not st.pad_down or st.pose_above is None:
+            return []
+        pose = (st.contact_pose if st.contact_pose is not None else st.pose_above).copy()
+        pose[:3, 3] = (geo.project_on_plane(pose[:3, 3], st.plane.point, st.plane.normal)
+                       + self.params.safe_height_m * st.plane.normal)
+        mc, frame = self.backends.motion, self.backends.pad_frame
+        return [lambda: mc.move_linear(pose, frame)]
+
+    def finished(self) -> Status:
+        try:
+            self.state.pad_down = False
+        except NoDataAvailable:
+            pass
+        self.backends.recorder.event("retract", t=self.backends.clock.now())
+        return Status.SUCCESS

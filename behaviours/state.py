@@ -1,0 +1,129 @@
+"""The values leaves pass each other on the blackboard while a cable is rebuilt.
+
+* :class:`CableWork` -- one cluster being reconstructed: its sorted visual
+  points and endpoints, the endpoints already reached, the tactile points,
+  the touches and the reasons of what went wrong. Mutable: the exploration
+  leaves add to it.
+* :class:`EndpointTask` -- one endpoint to explore from (what the ``ForEach``
+  over endpoints iterates).
+* :class:`ExplorationState` -- Algorithm 2's loop state for one endpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from perception.exploration import RotationSchedule
+from perception.ordering import Ordering
+from perception.plane import Plane
+from perception.spline import CableSpline
+
+
+@dataclass
+class CableWork:
+    """One cluster on its way to a cable model."""
+
+    index: int
+    mask: np.ndarray | None = None
+    color: np.ndarray | None = None
+    skeleton: np.ndarray | None = None  # bool skeleton image
+    radius_m: float = 0.0
+    chains: list[np.ndarray] = field(default_factory=list)  # default mode: ordered 3-D chains
+    skeleton_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
+    skeleton_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    down_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    proj_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    ordering: Ordering | None = None
+    sorted_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    segments: list[np.ndarray] = field(default_factory=list)
+    endpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    reached: set[int] = field(default_factory=set)
+    tactile_points: list[np.ndarray] = field(default_factory=list)
+    touches: int = 0
+    reasons: list[str] = field(default_factory=list)
+    merged_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    final_ordering: Ordering | None = None
+    final_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    spline: CableSpline | None = None
+
+    def tactile_array(self) -> np.ndarray:
+        return np.array(self.tactile_points).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class EndpointTask:
+    """Explore past ``point`` (endpoint ``index`` of ``cable``), coming from ``previous_point``.
+
+    ``history`` is the visual chain leading to the endpoint (endpoint last);
+    ``target``/``target_tangent`` name the matching endpoint across a gap
+    when the ordering knows it (used by the ``default`` mode's prediction).
+    """
+
+    cable: CableWork
+    index: int
+    point: np.ndarray
+    previous_point: np.ndarray
+    history: np.ndarray
+    target: np.ndarray | None = None
+    target_tangent: np.ndarray | None = None
+
+
+@dataclass
+class ExplorationState:
+    """Algorithm 2's loop variables for one endpoint."""
+
+    task: EndpointTask
+    plane: Plane
+    schedule: RotationSchedule
+    R_d: np.ndarray
+    last_point: np.ndarray
+    history: list[np.ndarray]
+    steps: int = 0
+    target_point: np.ndarray | None = None
+    pose_above: np.ndarray | None = None  # world_T_pad at the safe height over target_point
+    pad_down: bool = False  # the pad may be below the safe height
+    touched: bool = False
+    contact_pose: np.ndarray | None = None  # world_T_pad where the descent stopped
+    contact_time: float = 0.0
+    tactile_map: np.ndarray | None = None
+    indicator: float = 0.0
+    decision: str = ""  # cable | plane | none | unreachable | abandon
+    failure: str = ""  # kind of the last failure: unreachable | fault | sensor
+    failure_reason: str = ""
+    done: bool = False
+    reason: str = ""
+    new_points: list[np.ndarray] = field(default_factory=list)
+
+    def finish(self, reason: str) -> None:
+        if not self.done:
+            self.done = True
+            self.reason = reason
+
+
+def endpoint_tasks(cable: CableWork, ordering: Ordering) -> list[EndpointTask]:
+    """One task per endpoint of ``ordering`` (segment k has endpoints 2k, 2k+1).
+
+    The history of an endpoint is its segment oriented so the endpoint comes
+    last. When the endpoint faces a gap, the other end of the gap is its
+    ``target`` and the direction the cable goes on into that segment (minus
+    its outward direction) the ``target_tangent``.
+    """
+    across: dict[int, int] = {}
+    for gap in ordering.gaps:
+        a, b = gap.endpoints
+        across[a], across[b] = b, a
+    tasks = []
+    for e, point in enumerate(ordering.endpoints):
+        seg = np.asarray(ordering.segments[e // 2], dtype=float)
+        chain = seg if e % 2 == 1 else seg[::-1]
+        other = across.get(e)
+        tasks.append(EndpointTask(
+            cable=cable, index=e, point=np.asarray(point, dtype=float).copy(),
+            previous_point=np.asarray(ordering.previous_points[e], dtype=float).copy(),
+            history=chain.copy(),
+            target=None if other is None else np.asarray(ordering.endpoints[other]).copy(),
+            target_tangent=None if other is None else -np.asarray(ordering.directions[other]),
+        ))
+    return tasks

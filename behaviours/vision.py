@@ -1,0 +1,139 @@
+"""Leaves of the visual part of Algorithm 1: image → masks → plane → clusters."""
+
+from __future__ import annotations
+
+import importlib
+import typing
+
+import numpy as np
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from behaviours.base import Leaf
+from behaviours.state import CableWork
+from perception import clustering, deprojection, masks
+from perception import plane as plane_fit
+from robot.interfaces import RGBDFrame
+
+
+class AcquireImage(Leaf):
+    """``AcquireImage``: one aligned RGB-D capture; SUCCESS with ``frame``, FAILURE "camera: …"."""
+
+    INPUT_PORTS: typing.ClassVar = {}
+    OUTPUT_PORTS: typing.ClassVar = {"frame": PortInformation(RGBDFrame)}
+    STAGE = "acquire"
+
+    def step(self) -> Status:
+        try:
+            frame = self.backends.camera.capture()
+        except (OSError, RuntimeError, TimeoutError) as e:
+            return self.fail(f"camera: {type(e).__name__}: {e}")
+        rec = self.backends.recorder
+        rec.save_image("frames/rgb.png", frame.rgb)
+        rec.save_image("frames/depth.png", np.round(frame.depth_m * 1000.0).astype(np.uint16))
+        rec.save_json("frames/intrinsics.json", {"K": np.asarray(frame.K).tolist()})
+        rec.save_json("frames/camera_pose.json",
+                      {"world_T_camera": np.asarray(frame.camera_pose).tolist()})
+        self._set_output("frame", frame)
+        return Status.SUCCESS
+
+
+class Segment(Leaf):
+    """``SemanticSegmentation`` with the prompt: support and cable masks.
+
+    Uses the injected ``segmenter`` (else ``perception.segmentation.segment``).
+    SUCCESS with ``segmentation``; FAILURE "segmentation: no cable found" or
+    the segmenter's error.
+    """
+
+    INPUT_PORTS: typing.ClassVar = {"frame": PortInformation(RGBDFrame)}
+    OUTPUT_PORTS: typing.ClassVar = {"segmentation": PortInformation(object)}
+    STAGE = "segment"
+
+    def step(self) -> Status:
+        frame: RGBDFrame = self.get_input("frame")
+        segment = self.backends.segmenter
+        if segment is None:
+            segment = importlib.import_module("perception.segmentation").segment
+        result = segment(frame.rgb, frame.depth_m, frame.K, self.backends.prompt)
+        rec = self.backends.recorder
+        rec.save_image("masks/support.png", np.asarray(result.support_mask, dtype=np.uint8) * 255)
+        rec.save_image("masks/cables.png", np.asarray(result.cable_mask, dtype=np.uint8) * 255)
+        if not np.any(result.cable_mask):
+            return self.fail("segmentation: no cable found")
+        if not np.any(result.support_mask):
+            return self.fail("segmentation: no support surface found")
+        self._set_output("segmentation", result)
+        return Status.SUCCESS
+
+
+class ProcessMasks(Leaf):
+    """``MaskProcessing``: blur and contour removal of the cable mask; SUCCESS with both masks."""
+
+    INPUT_PORTS: typing.ClassVar = {"segmentation": PortInformation(object)}
+    OUTPUT_PORTS: typing.ClassVar = {
+        "support_mask": PortInformation(np.ndarray),
+        "cable_mask": PortInformation(np.ndarray),
+    }
+    STAGE = "masks"
+
+    def step(self) -> Status:
+        seg = self.get_input("segmentation")
+        cable = masks.process_cable_mask(seg.cable_mask)
+        if not cable.any():
+            return self.fail("masks: the cable mask is empty after processing")
+        self._set_output("support_mask", masks.binarize(seg.support_mask, "support mask"))
+        self._set_output("cable_mask", cable)
+        return Status.SUCCESS
+
+
+class FitPlane(Leaf):
+    """``RANSAC`` on the support cloud → the plane and its normal ẑ (toward the camera)."""
+
+    INPUT_PORTS: typing.ClassVar = {
+        "frame": PortInformation(RGBDFrame),
+        "support_mask": PortInformation(np.ndarray),
+    }
+    OUTPUT_PORTS: typing.ClassVar = {"plane": PortInformation(plane_fit.Plane)}
+    STAGE = "plane"
+
+    def __init__(self, name: str, backends, pixel_step: int = 4, **kwargs) -> None:
+        super().__init__(name=name, backends=backends, **kwargs)
+        self.pixel_step = int(pixel_step)
+
+    def step(self) -> Status:
+        frame: RGBDFrame = self.get_input("frame")
+        mask = self.get_input("support_mask")
+        pts_c, _ = deprojection.depth_to_camera_points(frame.depth_m, frame.K, mask,
+                                                       step=self.pixel_step)
+        pts = deprojection.to_world(pts_c, frame.camera_pose)
+        plane = plane_fit.fit_plane(pts, viewpoint=np.asarray(frame.camera_pose)[:3, 3])
+        self.backends.recorder.save_cloud("clouds/support.ply", pts[plane.inliers])
+        self.backends.recorder.event("plane", point=plane.point.tolist(),
+                                     normal=plane.normal.tolist(), inliers=len(plane.inliers))
+        self._set_output("plane", plane)
+        return Status.SUCCESS
+
+
+class ClusterCables(Leaf):
+    """``HDBSCAN`` on the cable pixels' colours → one :class:`CableWork` per cluster."""
+
+    INPUT_PORTS: typing.ClassVar = {
+        "frame": PortInformation(RGBDFrame),
+        "cable_mask": PortInformation(np.ndarray),
+    }
+    OUTPUT_PORTS: typing.ClassVar = {"cables": PortInformation(list)}
+    STAGE = "cluster"
+
+    def step(self) -> Status:
+        frame: RGBDFrame = self.get_input("frame")
+        found = clustering.cluster_cables(frame.rgb, self.get_input("cable_mask"))
+        if len(found) == 0:
+            return self.fail("clustering: no cable cluster")
+        cables = []
+        for i, m in enumerate(found.masks):
+            self.backends.recorder.save_image(f"masks/cluster_{i}.png", m.astype(np.uint8) * 255)
+            cables.append(CableWork(index=i, mask=m, color=found.centres_lab[i]))
+        self.feedback_message = f"{len(cables)} clusters"
+        self._set_output("cables", cables)
+        return Status.SUCCESS

@@ -1,0 +1,66 @@
+"""The registry of the project's XML node tags, with the backends injected.
+
+``node_registry(backends)`` maps every tag the trees may use to a
+``functools.partial`` of its class carrying the :class:`Backends` (leaves,
+``Scoped``) or to the class itself (``ForEachItem``). py_trees' built-in
+composites (Sequence, Selector/Fallback, Parallel) and decorators (Retry,
+Repeat, Inverter, Timeout, …) are resolved by the parser itself.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+
+import py_trees
+
+from behaviours import LEAF_CLASSES
+from behaviours.backends import Backends
+from behaviours.decorators import ForEachItem
+from behaviours.idioms import Scoped
+
+INJECTED = {"name", "backends", "child", "children", "behaviour_class_name", "kwargs", "self"}
+
+BUILTIN_COMPOSITES = {"sequence", "selector", "fallback", "parallel"}
+BUILTIN_DECORATORS = {
+    name.lower(): cls
+    for name, cls in inspect.getmembers(py_trees.decorators, inspect.isclass)
+    if cls.__module__ == py_trees.decorators.__name__
+    and issubclass(cls, py_trees.decorators.Decorator)
+    and cls is not py_trees.decorators.Decorator
+}
+
+
+def node_classes() -> dict[str, type]:
+    """Tag -> class of every project node usable in XML."""
+    classes: dict[str, type] = {cls.__name__: cls for cls in LEAF_CLASSES}
+    classes["Scoped"] = Scoped
+    classes["ForEachItem"] = ForEachItem
+    return classes
+
+
+def node_registry(backends: Backends) -> dict:
+    """Tag -> factory for ``py_trees.parsers.behaviour_tree_xml.parse_behaviour_tree_xml``."""
+    out: dict = {}
+    for tag, cls in node_classes().items():
+        params = inspect.signature(cls.__init__).parameters
+        out[tag] = functools.partial(cls, backends=backends) if "backends" in params else cls
+    return out
+
+
+def allowed_attributes(cls: type) -> set[str]:
+    """XML attributes a tag accepts: ``name``, its ports and its constructor options."""
+    names = {"name"}
+    if hasattr(cls, "input_ports"):
+        names |= set(cls.input_ports()) | set(cls.output_ports())
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        for pname, p in inspect.signature(init).parameters.items():
+            if p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL) or pname in INJECTED:
+                continue
+            names.add(pname)
+        if klass in (py_trees.behaviour.Behaviour, py_trees.decorators.Decorator):
+            break
+    return names - {"child", "children"}
