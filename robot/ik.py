@@ -97,9 +97,15 @@ class DampedLeastSquaresIK:
         return pin.log6(i_M_d).vector, i_M_d
 
     def _attempt(
-        self, q0: np.ndarray, fid: int, target: pin.SE3, q_rest: np.ndarray
+        self,
+        q0: np.ndarray,
+        fid: int,
+        target: pin.SE3,
+        q_rest: np.ndarray,
+        tol: tuple[float, float],
     ) -> tuple[np.ndarray, float, float, int, bool]:
         p = self.params
+        tol_p, tol_r = tol
         q = np.clip(q0, self.lower, self.upper)
         eye6 = np.eye(6)
         eye_n = np.eye(self.model.nv)
@@ -111,7 +117,7 @@ class DampedLeastSquaresIK:
         for it in range(1, p.max_iterations + 1):
             pos_err = float(np.linalg.norm(err[:3]))
             rot_err = float(np.linalg.norm(err[3:]))
-            if pos_err <= p.position_tolerance_m and rot_err <= p.rotation_tolerance_rad:
+            if pos_err <= tol_p and rot_err <= tol_r:
                 return q, pos_err, rot_err, it - 1, True
             norm = pos_err + 0.1 * rot_err
             if norm < 0.99 * best_norm:
@@ -136,8 +142,7 @@ class DampedLeastSquaresIK:
             err, i_M_d = self._errors(q, fid, target)
         pos_err = float(np.linalg.norm(err[:3]))
         rot_err = float(np.linalg.norm(err[3:]))
-        ok = pos_err <= p.position_tolerance_m and rot_err <= p.rotation_tolerance_rad
-        return q, pos_err, rot_err, it, ok
+        return q, pos_err, rot_err, it, pos_err <= tol_p and rot_err <= tol_r
 
     def _last_joint_flips(self, seed: np.ndarray) -> list[np.ndarray]:
         """The seed with the last joint (tool roll) turned by ±π/2 and π, kept in limits.
@@ -164,35 +169,39 @@ class DampedLeastSquaresIK:
         q_seed: np.ndarray | None = None,
         q_rest: np.ndarray | None = None,
         restarts: int | None = None,
+        tolerance: tuple[float, float] | None = None,
     ) -> IKResult:
-        """Joints placing frame ``frame_id`` at ``world_T_frame`` (4 x 4)."""
+        """Joints placing frame ``frame_id`` at ``world_T_frame`` (4 x 4).
+
+        ``tolerance`` = (metres, radians) overrides the parameters' tolerances.
+        """
+        tol = tolerance or (self.params.position_tolerance_m, self.params.rotation_tolerance_rad)
         target = pin.SE3(np.asarray(world_T_frame, dtype=float))
         rest = self.q_rest if q_rest is None else np.asarray(q_rest, dtype=float)
         seed = self.q_rest if q_seed is None else np.asarray(q_seed, dtype=float)
         n_restarts = self.params.restarts if restarts is None else int(restarts)
 
+        q, pe, re, it, ok = self._attempt(seed, frame_id, target, rest, tol)
+        if ok:
+            return IKResult(q, True, "ok", pe, re, it)
         if self._reach_check is not None and not self._reach_check(target, frame_id):
-            q, pe, re, _, _ = self._attempt(seed, frame_id, target, rest)
             return IKResult(q, False, "out_of_reach", pe, re, 0)
-
-        rng = np.random.default_rng(self.params.seed)
-        total_iterations = 0
-        best: tuple[np.ndarray, float, float] | None = None
-        flips = self._last_joint_flips(seed)
-        for attempt in range(n_restarts + 1):
-            if attempt == 0:
-                start = seed
-            elif attempt <= len(flips):
-                start = flips[attempt - 1]
-            else:
-                start = rng.uniform(self.lower, self.upper)
-            q, pe, re, it, ok = self._attempt(start, frame_id, target, rest)
-            total_iterations += it
-            if ok:
-                return IKResult(q, True, "ok", pe, re, total_iterations)
-            if best is None or pe + 0.1 * re < best[1] + 0.1 * best[2]:
-                best = (q, pe, re)
-        assert best is not None
+        total_iterations = it
+        best: tuple[np.ndarray, float, float] = (q, pe, re)
+        if n_restarts > 0:
+            rng = np.random.default_rng(self.params.seed)
+            flips = self._last_joint_flips(seed)
+            for attempt in range(1, n_restarts + 1):
+                if attempt <= len(flips):
+                    start = flips[attempt - 1]
+                else:
+                    start = rng.uniform(self.lower, self.upper)
+                q, pe, re, it, ok = self._attempt(start, frame_id, target, rest, tol)
+                total_iterations += it
+                if ok:
+                    return IKResult(q, True, "ok", pe, re, total_iterations)
+                if pe + 0.1 * re < best[1] + 0.1 * best[2]:
+                    best = (q, pe, re)
         q, pe, re = best
         span = self.upper - self.lower
         at_limit = bool(np.any((q - self.lower < 1e-6 * span) | (self.upper - q < 1e-6 * span)))

@@ -37,11 +37,16 @@ def _check_pose(T: np.ndarray, what: str) -> np.ndarray:
     if T.shape != (4, 4):
         raise ValueError(f"{what} must be a 4x4 homogeneous transform, got shape {T.shape}")
     R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+    if not np.isfinite(T).all():
+        raise ValueError(f"{what} contains non-finite values")
+    if float(np.max(np.abs(R @ R.T - _EYE3))) > 1e-6 or np.linalg.det(R) < 0:
         raise ValueError(f"{what} has a rotation part that is not a proper rotation matrix")
-    if not np.allclose(T[3], [0, 0, 0, 1]):
+    if T[3, 0] != 0 or T[3, 1] != 0 or T[3, 2] != 0 or T[3, 3] != 1:
         raise ValueError(f"{what} last row must be [0, 0, 0, 1], got {T[3]}")
     return T
+
+
+_EYE3 = np.eye(3)
 
 
 class SIA5F:
@@ -136,17 +141,19 @@ class SIA5F:
         q_seed: np.ndarray | None = None,
         q_rest: np.ndarray | None = None,
         restarts: int | None = None,
+        tolerance: tuple[float, float] | None = None,
     ) -> IKResult:
         """Joints placing ``frame`` at ``world_T_frame``; see :class:`robot.ik.IKResult`.
 
         ``q_seed`` starts the first attempt (default: the rest posture);
-        ``restarts`` overrides the number of random restarts (0 for tracking).
+        ``restarts`` overrides the number of random restarts (0 for tracking);
+        ``tolerance`` = (m, rad) overrides the solver's tolerances.
         """
         fid = self._frame_id_or_raise(frame)
         T = _check_pose(world_T_frame, "IK target world_T_frame")
         seed = None if q_seed is None else self.check_q(q_seed, "q_seed")
         rest = None if q_rest is None else self.check_q(q_rest, "q_rest")
-        return self._ik.solve(T, fid, seed, rest, restarts)
+        return self._ik.solve(T, fid, seed, rest, restarts, tolerance)
 
     # -- reach ------------------------------------------------------------------------
     def _reach_annulus(self) -> tuple[float, float]:

@@ -1,0 +1,326 @@
+"""The motion layer's front door: safe, planned motions of the SIA5F.
+
+:class:`MotionController` plans with :class:`robot.trajectory.TrajectoryPlanner`,
+checks every trajectory against the :class:`robot.safety.SafetyEnvelope`
+*before* anything is sent (a violation raises :class:`robot.safety.SafetyError`
+naming the limit, and nothing moves), and executes on any :class:`Arm`
+(``SimArm`` or ``MotorosArm``).
+
+Results come as :class:`MotionHandle` objects:
+
+* an IK failure returns an already-done handle with status ``unreachable``
+  (reason = the IK's: ``out_of_reach``, ``joint_limits``, ``did_not_converge``);
+* a plan the joint limits or Cartesian deviation check rejects returns an
+  already-done handle with status ``refused`` (nothing moved);
+* a guarded move ends ``triggered`` (the stop predicate fired), ``max_distance``
+  (went its full length untouched), ``cancelled`` or ``fault`` (the tactile
+  sensor answered :class:`SensorUnavailable`, or the arm failed).
+
+The guarded move = the constant-speed line executed on the arm + a monitor
+that, every control cycle (1 kHz), evaluates the stop predicate on
+``tactile.latest()``. In simulation (a clock with ``add_stepper``) the monitor
+is a virtual-clock stepper; on the cell it is a thread. When the predicate
+fires, a jerk-limited stop along the same line (ruckig on the path parameter)
+replaces the rest of the motion on arms that support it (``supports_preempt``);
+other arms get ``arm.stop()`` (MotoROS STOP_MOTION).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from robot.interfaces import (
+    Arm,
+    Clock,
+    MotionHandle,
+    MotionResult,
+    MotionStatus,
+    SensorUnavailable,
+    TactileFrame,
+    TactileSensor,
+)
+from robot.kinematics import SIA5F
+from robot.safety import SafetyEnvelope, SafetyError
+from robot.trajectory import LinePlan, MotionLimits, TrajectoryError, TrajectoryPlanner
+
+StopPredicate = Callable[[TactileFrame], bool]
+
+
+class DoneHandle:
+    """A motion that ended before it started (unreachable, refused)."""
+
+    def __init__(self, result: MotionResult) -> None:
+        self._result = result
+
+    def done(self) -> bool:
+        return True
+
+    def cancel(self) -> None:
+        pass
+
+    def result(self) -> MotionResult:
+        return self._result
+
+
+class PlannedMotionHandle:
+    """A point-to-point or linear motion running on the arm; adds the final frame pose."""
+
+    def __init__(self, inner: MotionHandle, kinematics: SIA5F, frame: str) -> None:
+        self._inner = inner
+        self._kinematics = kinematics
+        self._frame = frame
+
+    def done(self) -> bool:
+        return self._inner.done()
+
+    def cancel(self) -> None:
+        self._inner.cancel()
+
+    def result(self) -> MotionResult:
+        r = self._inner.result()
+        if self._inner.done() and r.q is not None and "stop_pose" not in r.extra:
+            r.extra["stop_pose"] = self._kinematics.fk(r.q, self._frame)
+        return r
+
+
+class GuardedMoveHandle:
+    """A guarded move in progress; ``step(t)`` is its monitor (one control cycle)."""
+
+    def __init__(
+        self,
+        controller: MotionController,
+        plan: LinePlan,
+        direction: np.ndarray,
+        stop_predicate: StopPredicate,
+        t_start: float,
+    ) -> None:
+        self._c = controller
+        self.plan = plan
+        self.direction = direction
+        self.predicate = stop_predicate
+        self.t_start = t_start
+        self.start_position = plan.line.start[:3, 3].copy()
+        self.arm_handle: MotionHandle | None = None
+        self._phase = "moving"  # moving → stopping → done
+        self._status = ""
+        self._reason = ""
+        self._extra: dict = {}
+        self._result: MotionResult | None = None
+        self._lock = threading.Lock()
+
+    # -- MotionHandle ------------------------------------------------------------------------
+    def done(self) -> bool:
+        return self._result is not None
+
+    def cancel(self) -> None:
+        with self._lock:
+            if self._phase == "moving":
+                self._begin_stop(self._c.clock.now(), MotionStatus.CANCELLED, "cancelled")
+
+    def result(self) -> MotionResult:
+        if self._result is None:
+            return MotionResult(status="running", reason=f"guarded move {self._phase}")
+        return self._result
+
+    # -- monitor -----------------------------------------------------------------------------
+    def step(self, t: float) -> bool:
+        """One control cycle at time ``t``; returns True once the move is over."""
+        with self._lock:
+            if self._result is not None:
+                return True
+            assert self.arm_handle is not None
+            if self._phase == "moving":
+                if self.arm_handle.done():
+                    r = self.arm_handle.result()
+                    if r.status == MotionStatus.SUCCEEDED:
+                        self._finish(t, MotionStatus.MAX_DISTANCE, "went the full distance")
+                    else:
+                        self._finish(t, MotionStatus.FAULT, f"arm: {r.status} {r.reason}")
+                    return True
+                frame = self._c.tactile.latest() if self._c.tactile is not None else None
+                if isinstance(frame, SensorUnavailable):
+                    self._begin_stop(
+                        t,
+                        MotionStatus.FAULT,
+                        f"sensor unavailable since {frame.since:.3f} s ({frame.reason})",
+                    )
+                elif frame is not None and self.predicate(frame):
+                    self._extra["trigger_time"] = t
+                    self._extra["trigger_frame_time"] = frame.timestamp
+                    q = self._c.arm.joint_positions()
+                    self._extra["trigger_pose"] = self._c.kinematics.fk(q, self.plan.line.frame)
+                    self._extra["trigger_travel_m"] = self._travel(q)
+                    self._begin_stop(t, MotionStatus.TRIGGERED, "stop predicate fired")
+                return self._result is not None
+            # stopping
+            if self.arm_handle.done():
+                self._finish(t, self._status, self._reason)
+                return True
+            return False
+
+    # -- internals ---------------------------------------------------------------------------
+    def _travel(self, q: np.ndarray) -> float:
+        p = self._c.kinematics.fk(q, self.plan.line.frame)[:3, 3]
+        return float(self.direction @ (p - self.start_position))
+
+    def _begin_stop(self, t: float, status: str, reason: str) -> None:
+        self._status, self._reason = status, reason
+        self._phase = "stopping"
+        arm = self._c.arm
+        if getattr(arm, "supports_preempt", False):
+            stop = self._c.planner.stop_along(
+                self.plan, t - self.t_start, q_now=arm.joint_positions()
+            )
+            self.arm_handle = arm.execute(stop.trajectory)
+            self._extra["stop_trajectory_s"] = stop.trajectory.duration
+        else:
+            arm.stop()
+
+    def _finish(self, t: float, status: str, reason: str) -> None:
+        q = self._c.arm.joint_positions()
+        self._extra["stop_pose"] = self._c.kinematics.fk(q, self.plan.line.frame)
+        self._extra["travel_m"] = self._travel(q)
+        if "trigger_travel_m" in self._extra:
+            self._extra["overshoot_m"] = self._extra["travel_m"] - self._extra["trigger_travel_m"]
+        self._phase = "done"
+        self._result = MotionResult(status, reason, q, t - self.t_start, dict(self._extra))
+
+
+class MotionController:
+    """Safe motions of one frame of the arm: joint, linear and guarded (see module doc).
+
+    ``limits`` sets the planner (velocity scaling included); the safety envelope
+    refuses a plan whose joint velocities exceed its ``max_velocity_scaling``.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        kinematics: SIA5F,
+        safety: SafetyEnvelope,
+        clock: Clock,
+        tactile: TactileSensor | None = None,
+        limits: MotionLimits | None = None,
+    ) -> None:
+        self.arm = arm
+        self.kinematics = kinematics
+        self.safety = safety
+        self.clock = clock
+        self.tactile = tactile
+        self.planner = TrajectoryPlanner(kinematics, limits)
+        self.control_period_s = self.planner.dt
+
+    def set_plane(self, point: np.ndarray, normal: np.ndarray) -> None:
+        """The support plane estimate for the depth limit (world, metres)."""
+        self.safety.set_plane(point, normal)
+
+    # -- motions -----------------------------------------------------------------------------
+    def move_joints(self, q_goal: np.ndarray, frame: str = "pad") -> MotionHandle:
+        """Time-optimal joint motion to ``q_goal``."""
+        q0 = self.arm.joint_positions()
+        try:
+            traj = self.planner.point_to_point(q0, q_goal)
+        except TrajectoryError as e:
+            return self._refused(str(e), q0)
+        self.safety.check_trajectory(traj)
+        return PlannedMotionHandle(self.arm.execute(traj), self.kinematics, frame)
+
+    def move_to(self, world_T_frame: np.ndarray, frame: str = "pad") -> MotionHandle:
+        """Joint-space motion that brings ``frame`` to ``world_T_frame``."""
+        q0 = self.arm.joint_positions()
+        r = self.kinematics.ik(world_T_frame, frame, q_seed=q0)
+        if not r.ok:
+            return DoneHandle(
+                MotionResult(
+                    MotionStatus.UNREACHABLE,
+                    f"{r.reason}: IK of {frame!r} ended {r.position_error_m * 1e3:.2f} mm off",
+                    q0,
+                )
+            )
+        return self.move_joints(r.q, frame)
+
+    def move_linear(
+        self, world_T_frame: np.ndarray, frame: str = "pad", max_speed_m_s: float | None = None
+    ) -> MotionHandle:
+        """Straight-line motion of ``frame`` to ``world_T_frame``."""
+        q0 = self.arm.joint_positions()
+        plan = self._plan_line(q0, world_T_frame, frame, max_speed_m_s)
+        if not isinstance(plan, LinePlan):
+            return plan
+        self.safety.check_trajectory(plan.trajectory)
+        return PlannedMotionHandle(self.arm.execute(plan.trajectory), self.kinematics, frame)
+
+    def guarded_move(
+        self,
+        direction_world: np.ndarray,
+        speed: float,
+        max_distance: float,
+        stop_predicate: StopPredicate,
+        frame: str = "pad",
+    ) -> MotionHandle:
+        """Move ``frame`` along ``direction_world`` at ``speed`` (m/s) until the predicate fires.
+
+        Goes at most ``max_distance`` (m), orientation held. The result's
+        ``extra``: ``stop_pose`` (4 x 4), ``travel_m`` (along the direction),
+        and when triggered ``trigger_time``, ``trigger_pose``,
+        ``trigger_travel_m``, ``overshoot_m``.
+        """
+        d = np.asarray(direction_world, dtype=float)
+        if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
+            raise ValueError(f"guarded_move direction_world must be a non-zero (3,), got {d}")
+        if speed <= 0 or max_distance <= 0:
+            raise ValueError(
+                f"guarded_move speed and max_distance must be > 0, got {speed}, {max_distance}"
+            )
+        d = d / np.linalg.norm(d)
+        q0 = self.arm.joint_positions()
+        goal = self.kinematics.fk(q0, frame)
+        goal[:3, 3] += d * max_distance
+        plan = self._plan_line(q0, goal, frame, speed)
+        if not isinstance(plan, LinePlan):
+            return plan
+        self.safety.check_trajectory(plan.trajectory)
+        handle = GuardedMoveHandle(self, plan, d, stop_predicate, self.clock.now())
+        handle.arm_handle = self.arm.execute(plan.trajectory)
+        self._monitor(handle)
+        return handle
+
+    # -- internals ---------------------------------------------------------------------------
+    def _plan_line(
+        self, q0: np.ndarray, goal: np.ndarray, frame: str, speed: float | None
+    ) -> LinePlan | DoneHandle:
+        try:
+            return self.planner.line(q0, goal, frame, max_speed_m_s=speed)
+        except TrajectoryError as e:
+            if "unreachable" in str(e) or "leaves the reachable" in str(e):
+                return DoneHandle(MotionResult(MotionStatus.UNREACHABLE, str(e), q0))
+            return self._refused(str(e), q0)
+
+    @staticmethod
+    def _refused(reason: str, q0: np.ndarray) -> DoneHandle:
+        return DoneHandle(MotionResult(MotionStatus.REFUSED, reason, q0))
+
+    def _monitor(self, handle: GuardedMoveHandle) -> None:
+        add_stepper = getattr(self.clock, "add_stepper", None)
+        if add_stepper is not None:
+            remove = self.clock.remove_stepper  # type: ignore[attr-defined]
+
+            def stepper(t: float) -> None:
+                if handle.step(t):
+                    remove(stepper)
+
+            add_stepper(stepper)
+            return
+
+        def loop() -> None:
+            period = self.control_period_s
+            while not handle.step(self.clock.now()):
+                self.clock.sleep(period)
+
+        threading.Thread(target=loop, name="guarded-move-monitor", daemon=True).start()
+
+
+__all__ = ["MotionController", "SafetyError", "GuardedMoveHandle", "DoneHandle"]
