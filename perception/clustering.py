@@ -1,0 +1,101 @@
+"""Clusters of cable pixels by colour (HDBSCAN), one per cable colour.
+
+The mask's contour (a band of ``contour_px`` pixels, where colours blend with
+the background) is removed before clustering, as in the seed; HDBSCAN runs
+on a deterministic subsample (at most ``max_samples`` pixels) in
+CIE Lab, with the lightness down-weighted so the shading across a round
+cable does not split it; every cable pixel is then assigned to the nearest
+cluster centre, contour pixels take the cluster of the nearest interior pixel,
+clusters whose centres are closer than ``merge_delta_e`` are
+merged, and clusters smaller than ``min_cluster_px`` are dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import hdbscan
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Clusters:
+    """Per-cluster bool masks and their Lab colour centres."""
+
+    masks: list[np.ndarray]  # each (H, W) bool
+    centres_lab: np.ndarray  # (C, 3) in OpenCV's 8-bit Lab scale
+
+    def __len__(self) -> int:
+        return len(self.masks)
+
+
+def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 2000,
+                   min_cluster_size: int | None = None, lightness_weight: float = 0.35,
+                   merge_delta_e: float = 18.0, min_cluster_px: int = 150,
+                   blur_px: int = 5, contour_px: int = 2, seed: int = 0) -> Clusters:
+    """HDBSCAN clustering of the cable pixels of ``rgb`` by colour."""
+    mask = np.asarray(cable_mask, dtype=bool)
+    if rgb.shape[:2] != mask.shape:
+        raise ValueError(f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has "
+                         f"shape {mask.shape}")
+    n = int(mask.sum())
+    if n == 0:
+        return Clusters([], np.zeros((0, 3)))
+    interior = mask
+    if contour_px > 0:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * contour_px + 1,) * 2)
+        interior = cv2.erode(mask.astype(np.uint8), k) > 0
+        if interior.sum() < 0.2 * n:
+            interior = mask
+    n = int(interior.sum())
+    img = cv2.GaussianBlur(rgb, (blur_px | 1,) * 2, 0) if blur_px > 1 else rgb
+    lab = cv2.cvtColor(np.ascontiguousarray(img, dtype=np.uint8), cv2.COLOR_RGB2LAB)
+    feats = lab[interior].astype(np.float32)
+    w = np.array([lightness_weight, 1.0, 1.0], dtype=np.float32)
+    rng = np.random.default_rng(seed)
+    sample = rng.choice(n, size=min(n, max_samples), replace=False)
+    x = feats[sample] * w
+    mcs = min_cluster_size or max(15, len(sample) // 20)
+    labels = np.full(len(sample), -1)
+    if len(sample) > mcs:
+        labels = hdbscan.HDBSCAN(min_cluster_size=mcs, min_samples=5).fit_predict(x)
+    ids = [k for k in np.unique(labels) if k >= 0]
+    if not ids:
+        centres = [x.mean(axis=0)]
+    else:
+        centres = [x[labels == k].mean(axis=0) for k in ids]
+    # merge close centres (greedy, by weighted Lab distance)
+    merged: list[np.ndarray] = []
+    for c in centres:
+        for i, m in enumerate(merged):
+            if np.linalg.norm(c - m) < merge_delta_e:
+                merged[i] = 0.5 * (m + c)
+                break
+        else:
+            merged.append(c)
+    cent = np.asarray(merged)
+    d = np.linalg.norm((feats * w)[:, None, :] - cent[None, :, :], axis=2)
+    sizes = np.bincount(np.argmin(d, axis=1), minlength=cent.shape[0])
+    keep = sizes >= min_cluster_px
+    if not keep.any():
+        keep[np.argmax(sizes)] = True
+    cent = cent[keep]
+    assign = np.argmin(d[:, keep], axis=1)  # small clusters' pixels go to the nearest kept one
+    label = np.zeros(mask.shape, np.int32)
+    label[interior] = assign + 1
+    if interior is not mask:
+        label = _spread_labels(label, mask)
+    masks = [label == k + 1 for k in range(cent.shape[0])]
+    return Clusters(masks, cent / w)
+
+
+def _spread_labels(label: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Give every mask pixel the label of the nearest labelled pixel."""
+    zero = (label == 0).astype(np.uint8)
+    _, idx = cv2.distanceTransformWithLabels(zero, cv2.DIST_L2, 5,
+                                             labelType=cv2.DIST_LABEL_PIXEL)
+    src = np.flatnonzero(label.ravel() > 0)  # labelled pixels, in raster order = label ids
+    lut = np.concatenate([[0], label.ravel()[src]])
+    out = lut[np.clip(idx, 0, src.size)]
+    return np.where(mask, out, 0)

@@ -1,0 +1,122 @@
+"""Pixels to 3-D points: pinhole deprojection with depth, or ray ∩ plane.
+
+Pixel coordinates are ``(u, v)`` = (column, row). Camera points are in the
+OpenCV optical frame; ``camera_pose`` is ``world_T_camera`` and the returned
+points are in the world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.plane import Plane
+
+
+class InvalidDepthError(ValueError):
+    """The depth image holds no valid (finite, positive) value where one is needed."""
+
+
+@dataclass(frozen=True)
+class Deprojection:
+    """World points of a list of pixels and where each one came from."""
+
+    points: np.ndarray  # (N, 3) world, m
+    from_plane: np.ndarray  # (N,) bool: True where the ray was intersected with the plane
+
+
+def check_intrinsics(K: np.ndarray) -> np.ndarray:
+    """Return K as a float (3, 3) array or raise naming the bad shape."""
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise ValueError(f"intrinsics K must have shape (3, 3), got {K.shape}")
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ValueError(f"intrinsics K has non-positive focal lengths fx={K[0, 0]}, fy={K[1, 1]}")
+    return K
+
+
+def pixel_rays(pixels_uv: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Camera-frame ray directions (z = 1) through pixels (N, 2) ``(u, v)``."""
+    K = check_intrinsics(K)
+    uv = np.asarray(pixels_uv, dtype=np.float64).reshape(-1, 2)
+    x = (uv[:, 0] - K[0, 2]) / K[0, 0]
+    y = (uv[:, 1] - K[1, 2]) / K[1, 1]
+    return np.column_stack([x, y, np.ones_like(x)])
+
+
+def to_world(points_camera: np.ndarray, camera_pose: np.ndarray) -> np.ndarray:
+    """Transform camera points (N, 3) to the world with ``world_T_camera``."""
+    T = np.asarray(camera_pose, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"camera_pose must have shape (4, 4), got {T.shape}")
+    return points_camera @ T[:3, :3].T + T[:3, 3]
+
+
+def valid_depth(depth_m: np.ndarray) -> np.ndarray:
+    """Bool mask of valid depth pixels (finite and > 0)."""
+    d = np.asarray(depth_m)
+    return np.isfinite(d) & (d > 0)
+
+
+def depth_to_camera_points(depth_m: np.ndarray, K: np.ndarray,
+                           mask: np.ndarray | None = None, step: int = 1
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Camera points of the valid depth pixels (inside ``mask``), every ``step`` pixels.
+
+    Returns ``(points (N, 3), pixels_uv (N, 2) int)``.
+    """
+    valid = valid_depth(depth_m)
+    if mask is not None:
+        valid &= mask
+    sub = np.zeros_like(valid)
+    sub[::step, ::step] = valid[::step, ::step]
+    v, u = np.nonzero(sub)
+    z = np.asarray(depth_m, dtype=np.float64)[v, u]
+    rays = pixel_rays(np.column_stack([u, v]), K)
+    return rays * z[:, None], np.column_stack([u, v])
+
+
+def deproject_pixels(pixels_uv: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
+                     camera_pose: np.ndarray, plane: Plane | None = None,
+                     use_depth: bool = True,
+                     plane_offset_m: float | np.ndarray = 0.0) -> Deprojection:
+    """World points of pixels ``(u, v)`` (N, 2).
+
+    With ``use_depth`` a pixel with valid depth is deprojected with it; a pixel
+    without depth (or every pixel when ``use_depth`` is False) takes the
+    intersection of its ray with ``plane`` (world frame) lifted by
+    ``plane_offset_m`` along ẑ (scalar or one per pixel). Raises
+    :class:`InvalidDepthError` when depth is needed, the image has no valid
+    value at all and no plane is given.
+    """
+    uv = np.asarray(pixels_uv, dtype=np.float64).reshape(-1, 2)
+    depth = np.asarray(depth_m)
+    if depth.ndim != 2:
+        raise ValueError(f"depth_m must be a 2-D image, got shape {depth.shape}")
+    T = np.asarray(camera_pose, dtype=np.float64)
+    rays_c = pixel_rays(uv, K)
+    n = uv.shape[0]
+    points = np.full((n, 3), np.nan)
+    from_plane = np.zeros(n, dtype=bool)
+    if use_depth:
+        if plane is None and not valid_depth(depth).any():
+            raise InvalidDepthError("depth image is entirely invalid (no finite value > 0) "
+                                    "and no plane is given to intersect the rays with")
+        iu = np.clip(np.rint(uv[:, 0]).astype(int), 0, depth.shape[1] - 1)
+        iv = np.clip(np.rint(uv[:, 1]).astype(int), 0, depth.shape[0] - 1)
+        z = depth[iv, iu].astype(np.float64)
+        ok = np.isfinite(z) & (z > 0)
+        points[ok] = to_world(rays_c[ok] * z[ok, None], T)
+    else:
+        ok = np.zeros(n, dtype=bool)
+    missing = ~ok
+    if missing.any():
+        if plane is None:
+            raise InvalidDepthError(
+                f"{int(missing.sum())} pixels have no valid depth and no plane is given")
+        dirs_w = rays_c[missing] @ T[:3, :3].T
+        off = np.broadcast_to(np.asarray(plane_offset_m, dtype=np.float64), (n,))[missing]
+        points[missing] = plane.intersect_rays(T[:3, 3], dirs_w, off)
+        from_plane[missing] = True
+    return Deprojection(points, from_plane)

@@ -1,0 +1,94 @@
+"""Mask processing: binarisation, blurring and contour removal (OpenCV).
+
+The seed paper blurs the cable mask and removes small contours before
+clustering; these are the two operations, plus the checks every stage needs
+on a mask handed in by a user.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import cv2
+import numpy as np
+
+
+class NonBinaryMaskWarning(UserWarning):
+    """A mask with more than two values was thresholded."""
+
+
+def check_same_shape(name_a: str, a: np.ndarray, name_b: str, b: np.ndarray) -> None:
+    """Raise ``ValueError`` naming both shapes when two images differ in size."""
+    if a.shape[:2] != b.shape[:2]:
+        raise ValueError(
+            f"shape mismatch: {name_a} has shape {tuple(a.shape)} but {name_b} has "
+            f"shape {tuple(b.shape)}")
+
+
+def binarize(mask: np.ndarray, name: str = "mask") -> np.ndarray:
+    """Return ``mask`` as a bool (H, W) array.
+
+    Bool masks pass through. Masks with values other than {0, max} are
+    thresholded at half their range with a :class:`NonBinaryMaskWarning`.
+    Colour masks (H, W, C) are reduced to their first channel.
+    """
+    m = np.asarray(mask)
+    if m.ndim == 3:
+        m = m[..., 0]
+    if m.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D image, got shape {tuple(np.shape(mask))}")
+    if m.dtype == bool:
+        return m
+    values = np.unique(m)
+    hi = float(values.max()) if values.size else 0.0
+    if values.size > 2 or (values.size == 2 and float(values.min()) != 0.0):
+        warnings.warn(f"{name} is not binary ({values.size} distinct values); "
+                      f"thresholded at {hi / 2:g}", NonBinaryMaskWarning, stacklevel=2)
+        return m > hi / 2
+    return m > 0
+
+
+def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
+    """Drop 8-connected components smaller than ``min_area_px`` pixels."""
+    m = mask.astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    keep = np.zeros(n, dtype=bool)
+    keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area_px
+    return keep[labels]
+
+
+def blur_mask(mask: np.ndarray, kernel_px: int = 5) -> np.ndarray:
+    """Gaussian-blur a bool mask and threshold it at one half (smooths ragged edges)."""
+    if kernel_px <= 1:
+        return mask.astype(bool)
+    k = kernel_px | 1
+    blurred = cv2.GaussianBlur(mask.astype(np.float32), (k, k), 0)
+    return blurred > 0.5
+
+
+def remove_small_contours(mask: np.ndarray, min_area_px: float) -> np.ndarray:
+    """Remove outer contours enclosing less than ``min_area_px`` and fill small holes.
+
+    Holes (inner contours) smaller than ``min_area_px`` are filled, so a cable
+    mask with a few missing pixels stays one piece.
+    """
+    m = mask.astype(np.uint8)
+    contours, hierarchy = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    out = m.copy()
+    if hierarchy is None:
+        return out.astype(bool)
+    for c, h in zip(contours, hierarchy[0], strict=True):
+        area = cv2.contourArea(c)
+        is_hole = h[3] >= 0
+        if area < min_area_px:
+            cv2.drawContours(out, [c], -1, 1 if is_hole else 0, thickness=cv2.FILLED)
+    return out.astype(bool)
+
+
+def process_cable_mask(mask: np.ndarray, blur_kernel_px: int = 5,
+                       min_area_px: int = 150) -> np.ndarray:
+    """The paper's MaskProcessing for the cable mask: blur, then contour removal."""
+    m = binarize(mask, "cable mask")
+    m = blur_mask(m, blur_kernel_px)
+    m = remove_small_contours(m, min_area_px)
+    return remove_small_components(m, min_area_px)

@@ -1,0 +1,357 @@
+"""The whole visual pipeline as one function, returning every intermediate.
+
+Algorithm 1 of the seed up to the endpoints (and the B-spline of what vision
+sees): segment → process masks → RANSAC plane → HDBSCAN clusters → per
+cluster: skeleton → point cloud → downsample and filter → projection on the
+plane → endpoint detection → B-spline.
+
+``mode="paper"`` follows the seed: skeleton pixels deprojected with the depth
+(rays ∩ plane where depth is missing), voxel downsampling d_m, close-point
+merging t_P, projection on the plane, the greedy sort.
+
+``mode="default"`` (the project's method): the skeleton is traced into
+ordered chains through crossings (:mod:`perception.skeleton_graph`); chain
+pixels are deprojected by intersecting their rays with the fitted plane
+lifted to the cable's top (noise-free, unlike raw depth), projected on the
+plane and lifted back to the cable axis (by the radius measured from the
+depth), resampled along each chain every ``step_m`` (ends kept), and the
+chains are linked across gaps (:func:`perception.ordering.ordering_from_segments`).
+
+Used by ``cabletouch perceive``, by the benchmark and as the reference for the
+tree's leaves, which call the same stage functions one by one.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from perception.cloud import downsample_and_filter, project_on_plane, resample_chain
+from perception.clustering import Clusters, cluster_cables
+from perception.deprojection import (
+    InvalidDepthError,
+    check_intrinsics,
+    deproject_pixels,
+    depth_to_camera_points,
+    to_world,
+    valid_depth,
+)
+from perception.masks import binarize, check_same_shape, process_cable_mask
+from perception.ordering import (
+    MODES,
+    Ordering,
+    OrderingParams,
+    detect_endpoints,
+    ordering_from_segments,
+)
+from perception.plane import Plane, fit_plane
+from perception.segmentation import (
+    DEFAULT_PROMPT,
+    SegmentationBackend,
+    SegmentationResult,
+    segment,
+)
+from perception.skeleton import radius_px, skeleton_pixels, skeletonize
+from perception.skeleton_graph import SkeletonTrace, trace_skeleton
+from perception.spline import CableSpline, fit_bspline
+
+NO_CABLE = "no cable found"
+
+
+@dataclass(frozen=True)
+class VisualParams:
+    """Parameters of the visual pipeline (metres, pixels where named)."""
+
+    mode: str = "default"
+    d_m: float = 0.020  # voxel edge (paper)
+    t_P: float = 0.008  # close-point merge distance (paper)
+    step_m: float = 0.005  # default mode: resampling step along a chain
+    blur_kernel_px: int = 5
+    min_area_px: int = 150
+    cluster_max_samples: int = 2000
+    min_cable_length_m: float = 0.05  # clusters whose curves are all shorter are dropped
+    min_chain_length_m: float = 0.008
+    plane_step_px: int = 6
+    ransac_threshold_m: float = 0.003
+    paper_ordering: OrderingParams = field(default_factory=lambda: OrderingParams(
+        max_step_m=0.045, max_turn_rad=np.deg2rad(60.0)))
+    default_ordering: OrderingParams = field(default_factory=lambda: OrderingParams(
+        max_step_m=0.02, join_gap_m=0.012, max_gap_m=0.30))
+    seed: int = 0
+
+    def ordering_params(self) -> OrderingParams:
+        return self.paper_ordering if self.mode == "paper" else self.default_ordering
+
+
+@dataclass
+class ClusterResult:
+    """Intermediates of one colour cluster."""
+
+    mask: np.ndarray
+    skeleton: np.ndarray
+    radius_m: float
+    points_skeleton: np.ndarray  # P_skeleton (world)
+    points_down: np.ndarray  # P_down (paper) / resampled chains (default)
+    points_proj: np.ndarray  # P_proj
+    ordering: Ordering
+    trace: SkeletonTrace | None = None
+
+
+@dataclass
+class CableResult:
+    """One cable curve found by vision: its ordered segments, gaps and spline."""
+
+    cluster: int
+    chain: int
+    points: np.ndarray  # (N, 3) ordered, world
+    spline: CableSpline | None
+    centerline_px: np.ndarray  # (M, 2) (u, v) of the spline samples
+    endpoints: np.ndarray  # (2, 3) outer ends
+    endpoints_px: np.ndarray  # (2, 2)
+    segments: int
+    gaps: int
+
+
+@dataclass
+class PipelineResult:
+    """Everything the visual pipeline produced, plus per-stage timings (ms)."""
+
+    segmentation: SegmentationResult | None
+    cable_mask: np.ndarray
+    plane: Plane
+    clusters: Clusters
+    cluster_results: list[ClusterResult]
+    cables: list[CableResult]
+    timings_ms: dict[str, float]
+    params: VisualParams
+    message: str = ""
+
+    @property
+    def found(self) -> bool:
+        return len(self.cables) > 0
+
+
+class _Timer:
+    def __init__(self) -> None:
+        self.ms: dict[str, float] = {}
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.ms[name] = self.ms.get(name, 0.0) + 1e3 * (time.perf_counter() - t0)
+
+
+def fit_support_plane(support_mask: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
+                      camera_pose: np.ndarray, step_px: int = 6,
+                      threshold_m: float = 0.003, seed: int = 0) -> Plane:
+    """RANSAC plane (world frame, ẑ toward the camera) of the support pixels' depth."""
+    pts_c, _ = depth_to_camera_points(depth_m, K, support_mask, step_px)
+    if pts_c.shape[0] < 3:
+        pts_c, _ = depth_to_camera_points(depth_m, K, None, step_px)
+    if pts_c.shape[0] < 3:
+        raise InvalidDepthError("depth image has too few valid pixels to fit the support plane")
+    pts_w = to_world(pts_c, camera_pose)
+    return fit_plane(pts_w, threshold_m, viewpoint=np.asarray(camera_pose)[:3, 3], seed=seed)
+
+
+def cable_radius_m(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
+                   K: np.ndarray, camera_pose: np.ndarray, plane: Plane) -> float:
+    """Cable radius: half the median height of the skeleton (the cable's top) above
+    the plane; from the mask width and the plane distance when depth is missing."""
+    if depth_m is not None:
+        sk = skel & valid_depth(depth_m)
+        if sk.sum() >= 10:
+            pix = skeleton_pixels(sk)
+            pts = deproject_pixels(pix, depth_m, K, camera_pose, plane).points
+            h = plane.signed_distance(pts)
+            r = 0.5 * float(np.median(h))
+            if r > 0:
+                return r
+    rpx = radius_px(mask, skel)
+    pix = skeleton_pixels(skel)
+    if pix.shape[0] == 0:
+        return 0.0
+    pts = deproject_pixels(pix[:: max(1, pix.shape[0] // 50)], np.zeros((1, 1)), K,
+                           camera_pose, plane, use_depth=False).points
+    z = np.linalg.norm(pts - np.asarray(camera_pose)[:3, 3], axis=1)
+    return float(rpx * np.nanmedian(z) / K[0, 0])
+
+
+def project_to_image(points: np.ndarray, K: np.ndarray, camera_pose: np.ndarray) -> np.ndarray:
+    """Pixel ``(u, v)`` (N, 2) of world points."""
+    T = np.linalg.inv(np.asarray(camera_pose, dtype=np.float64))
+    pc = np.asarray(points, dtype=np.float64) @ T[:3, :3].T + T[:3, 3]
+    uv = pc[:, :2] / pc[:, 2:3]
+    return uv * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
+
+
+def _process_cluster_paper(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
+                           K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
+                           p: VisualParams, timer: _Timer) -> ClusterResult:
+    with timer.stage("to_point_cloud"):
+        pix = skeleton_pixels(skel)
+        depth = depth_m if depth_m is not None else np.zeros(mask.shape, np.float32)
+        dep = deproject_pixels(pix, depth, K, pose, plane, use_depth=depth_m is not None)
+        p_skel = dep.points[np.isfinite(dep.points).all(axis=1)]
+    with timer.stage("downsample_filter"):
+        p_down = downsample_and_filter(p_skel, p.d_m, p.t_P)
+    with timer.stage("project_on_plane"):
+        p_proj = project_on_plane(p_down, plane)
+    with timer.stage("endpoints"):
+        ordering = detect_endpoints(p_proj, "paper", p.paper_ordering, plane.normal)
+    return ClusterResult(mask, skel, radius, p_skel, p_down, p_proj, ordering)
+
+
+def chain_axis_heights(chain_uv: np.ndarray, bridged: np.ndarray, depth_m: np.ndarray | None,
+                       K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
+                       window: int = 9) -> np.ndarray:
+    """Height (m) of the cable axis above the plane along an ordered pixel chain.
+
+    The depth at each chain pixel gives the cable's top; axis = top - radius,
+    median-filtered along the chain, never below the radius (resting on the
+    plane). Samples bridged across a crossing and those without depth are
+    interpolated from their neighbours along the chain, so the strand passing
+    over a crossing keeps its lift and the one beneath does not take it.
+    """
+    n = chain_uv.shape[0]
+    flat = np.full(n, radius)
+    if depth_m is None or n == 0:
+        return flat
+    iu = np.clip(np.rint(chain_uv[:, 0]).astype(int), 0, depth_m.shape[1] - 1)
+    iv = np.clip(np.rint(chain_uv[:, 1]).astype(int), 0, depth_m.shape[0] - 1)
+    z = depth_m[iv, iu].astype(np.float64)
+    ok = np.isfinite(z) & (z > 0) & ~bridged
+    if ok.sum() < 3:
+        return flat
+    rays = np.column_stack([(chain_uv[ok, 0] - K[0, 2]) / K[0, 0],
+                            (chain_uv[ok, 1] - K[1, 2]) / K[1, 1], np.ones(int(ok.sum()))])
+    top = plane.signed_distance(to_world(rays * z[ok, None], pose))
+    axis = top - radius
+    if axis.size >= window:
+        from scipy.ndimage import median_filter
+        axis = median_filter(axis, size=window, mode="nearest")
+    idx = np.flatnonzero(ok)
+    heights = np.interp(np.arange(n), idx, axis)
+    return np.maximum(heights, radius)
+
+
+def _process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
+                             K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
+                             p: VisualParams, timer: _Timer) -> ClusterResult:
+    with timer.stage("trace_skeleton"):
+        rpx = radius_px(mask, skel)
+        trace = trace_skeleton(skel, rpx)
+    with timer.stage("to_point_cloud"):
+        chains_3d, p_skel_parts = [], []
+        for chain, bridged in zip(trace.chains, trace.bridged, strict=True):
+            axis_h = chain_axis_heights(chain, bridged, depth_m, K, pose, plane, radius)
+            dep = deproject_pixels(chain, np.zeros((1, 1)), K, pose, plane, use_depth=False,
+                                   plane_offset_m=axis_h + radius)
+            ok = np.isfinite(dep.points).all(axis=1)
+            if ok.sum() >= 2:
+                p_skel_parts.append(dep.points[ok])
+                chains_3d.append((dep.points[ok], axis_h[ok]))
+        p_skel = np.vstack(p_skel_parts) if p_skel_parts else np.zeros((0, 3))
+    with timer.stage("project_on_plane"):
+        chains_3d = [project_on_plane(c, plane) + np.outer(h, plane.normal)
+                     for c, h in chains_3d]
+        chains_3d = [c for c in chains_3d
+                     if np.linalg.norm(np.diff(c, axis=0), axis=1).sum() >= p.min_chain_length_m]
+    with timer.stage("downsample_filter"):
+        chains_ds = [resample_chain(c, p.step_m) for c in chains_3d]
+        p_down = np.vstack(chains_ds) if chains_ds else np.zeros((0, 3))
+    with timer.stage("endpoints"):
+        ordering = ordering_from_segments(chains_ds, "default", p.default_ordering, plane.normal)
+    return ClusterResult(mask, skel, radius, p_skel, p_down, p_down, ordering, trace)
+
+
+def run_visual_pipeline(rgb: np.ndarray, depth_m: np.ndarray | None, K: np.ndarray,
+                        camera_pose: np.ndarray, params: VisualParams | None = None,
+                        cable_mask: np.ndarray | None = None, plane: Plane | None = None,
+                        backend: str | SegmentationBackend = "classical",
+                        prompt: str = DEFAULT_PROMPT) -> PipelineResult:
+    """Run the visual pipeline on one RGB-D image.
+
+    ``cable_mask`` skips segmentation (a given cable mask). ``plane`` (world
+    frame) skips the RANSAC fit; it is required when ``depth_m`` is None.
+    An image without cables gives a result with ``message == "no cable found"``.
+    """
+    p = params or VisualParams()
+    if p.mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {p.mode!r}")
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must have shape (H, W, 3), got {tuple(rgb.shape)}")
+    K = check_intrinsics(K)
+    pose = np.asarray(camera_pose, dtype=np.float64)
+    if pose.shape != (4, 4):
+        raise ValueError(f"camera_pose must have shape (4, 4), got {pose.shape}")
+    if depth_m is not None:
+        depth_m = np.asarray(depth_m, dtype=np.float32)
+        check_same_shape("rgb", rgb, "depth_m", depth_m)
+        if not valid_depth(depth_m).any():
+            raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
+    elif plane is None:
+        raise ValueError("without depth_m a plane must be given")
+    timer = _Timer()
+    seg = None
+    with timer.stage("segmentation"):
+        if cable_mask is None:
+            seg = segment(rgb, depth_m, K, prompt, backend)
+            raw_mask = seg.cable_mask
+        else:
+            check_same_shape("rgb", rgb, "cable_mask", np.asarray(cable_mask))
+            raw_mask = binarize(cable_mask, "cable mask")
+    with timer.stage("mask_processing"):
+        mask = process_cable_mask(raw_mask, p.blur_kernel_px, p.min_area_px)
+    with timer.stage("plane"):
+        if plane is None:
+            support = seg.support_mask if seg is not None else ~mask
+            plane = fit_support_plane(support, depth_m, K, pose, p.plane_step_px,
+                                      p.ransac_threshold_m, p.seed)
+    with timer.stage("clustering"):
+        clusters = cluster_cables(rgb, mask, p.cluster_max_samples, min_cluster_px=p.min_area_px,
+                                  seed=p.seed)
+    results: list[ClusterResult] = []
+    cables: list[CableResult] = []
+    for ci, cmask in enumerate(clusters.masks):
+        with timer.stage("skeleton"):
+            skel = skeletonize(cmask)
+        with timer.stage("to_point_cloud"):
+            radius = cable_radius_m(cmask, skel, depth_m, K, pose, plane)
+        if p.mode == "paper":
+            cr = _process_cluster_paper(cmask, skel, depth_m, K, pose, plane, radius, p, timer)
+        else:
+            cr = _process_cluster_default(cmask, skel, depth_m, K, pose, plane, radius, p,
+                                          timer)
+        results.append(cr)
+        with timer.stage("bspline"):
+            cables.extend(_cables_of(ci, cr, K, pose, p))
+    message = "" if cables else NO_CABLE
+    return PipelineResult(seg, mask, plane, clusters, results, cables, timer.ms, p, message)
+
+
+def _cables_of(ci: int, cr: ClusterResult, K: np.ndarray, pose: np.ndarray,
+               p: VisualParams) -> list[CableResult]:
+    o = cr.ordering
+    out = []
+    for c in range(len(o.chains)):
+        pts = o.chain_points(c)
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        if length < p.min_cable_length_m:
+            continue
+        spline = fit_bspline(pts) if pts.shape[0] >= 2 else None
+        samples = spline.samples if spline is not None else pts
+        e0, e1 = o.chain_endpoints(c)
+        ends = o.endpoints[[e0, e1]]
+        out.append(CableResult(ci, c, pts, spline, project_to_image(samples, K, pose), ends,
+                               project_to_image(ends, K, pose), len(o.chains[c]),
+                               len(o.chains[c]) - 1))
+    return out

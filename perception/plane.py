@@ -1,0 +1,93 @@
+"""The support plane: RANSAC fit (open3d) and the geometry everything else needs.
+
+A :class:`Plane` is a point on it and a unit normal ẑ oriented toward the
+camera (up, away from the support), so signed heights of things lying on the
+support are positive.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import open3d as o3d
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A plane through ``point`` with unit ``normal`` (ẑ, toward the camera)."""
+
+    point: np.ndarray  # (3,) m
+    normal: np.ndarray  # (3,) unit
+    inliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Height of each point above the plane along ẑ (m), shape (N,)."""
+        return (np.asarray(points, dtype=np.float64) - self.point) @ self.normal
+
+    def project(self, points: np.ndarray, offset_m: float = 0.0) -> np.ndarray:
+        """Project points on the plane along ẑ, then lift them by ``offset_m``."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        h = self.signed_distance(pts)
+        return pts - np.outer(h - offset_m, self.normal)
+
+    def intersect_rays(self, origin: np.ndarray, directions: np.ndarray,
+                       offset_m: float | np.ndarray = 0.0) -> np.ndarray:
+        """Points where rays ``origin + t d`` meet the plane lifted by ``offset_m``
+        (a scalar or one offset per ray).
+
+        Rays parallel to the plane or meeting it behind the origin give NaN rows.
+        """
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        o = np.asarray(origin, dtype=np.float64).reshape(3)
+        denom = d @ self.normal
+        num = (self.point - o) @ self.normal + np.asarray(offset_m, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / denom
+        t = np.where((np.abs(denom) > 1e-12) & (t > 0), t, np.nan)
+        return o + d * t[:, None]
+
+    def transformed(self, a_T_b: np.ndarray) -> Plane:
+        """The same plane expressed in frame a, given this plane in frame b."""
+        R, p = a_T_b[:3, :3], a_T_b[:3, 3]
+        return Plane(R @ self.point + p, R @ self.normal, self.inliers)
+
+
+def orient_toward(plane: Plane, viewpoint: np.ndarray) -> Plane:
+    """Flip the normal, if needed, so it points toward ``viewpoint``."""
+    n = plane.normal
+    if float((np.asarray(viewpoint, dtype=np.float64) - plane.point) @ n) < 0:
+        n = -n
+    return Plane(plane.point, n, plane.inliers)
+
+
+def fit_plane(points: np.ndarray, distance_threshold_m: float = 0.003,
+              ransac_n: int = 3, num_iterations: int = 500,
+              viewpoint: np.ndarray | None = None, seed: int = 0) -> Plane:
+    """Fit the dominant plane of ``points`` (N, 3) with open3d RANSAC.
+
+    The inliers are refined by a least-squares fit (SVD). The normal is
+    oriented toward ``viewpoint`` (the camera centre, in the points' frame);
+    the origin is used when it is not given. ``inliers`` holds the indices of
+    the RANSAC inliers into ``points``.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"fit_plane: points must have shape (N, 3), got {pts.shape}")
+    pts_finite = np.isfinite(pts).all(axis=1)
+    idx_finite = np.flatnonzero(pts_finite)
+    if idx_finite.size < max(ransac_n, 3):
+        raise ValueError(
+            f"fit_plane: need at least 3 finite points, got {idx_finite.size}")
+    o3d.utility.random.seed(seed)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[idx_finite]))
+    _, inl = cloud.segment_plane(distance_threshold=distance_threshold_m,
+                                 ransac_n=ransac_n, num_iterations=num_iterations)
+    inl = np.asarray(inl, dtype=np.int64)
+    sel = pts[idx_finite[inl]]
+    centroid = sel.mean(axis=0)
+    _, _, vt = np.linalg.svd(sel - centroid, full_matrices=False)
+    normal = vt[2] / np.linalg.norm(vt[2])
+    plane = Plane(centroid, normal, idx_finite[inl])
+    vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=np.float64)
+    return orient_toward(plane, vp)

@@ -1,0 +1,314 @@
+"""Crossing-aware tracing of a skeleton into ordered pixel chains (mBEST style).
+
+Written with numpy/scipy (no skan): junction pixels are found by a 3 × 3
+neighbour count; the skeleton around them is cut away, leaving *branches*
+(simple pixel paths) whose ends either are free (cable ends) or touch a
+*crossing* (a cluster of junction pixels). Spurs are pruned, pairs of
+Y-junctions joined by a short branch are merged into one X-crossing, and at
+each crossing the branch ends are paired so that the summed bending is least.
+Paired ends are bridged by a cubic Hermite curve and the branches walked
+from a free end give one chain per cable curve, so a cable that crosses itself,
+even at a shallow angle, stays one chain with its two true ends.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+
+
+@dataclass(frozen=True)
+class SkeletonTrace:
+    """Chains of one skeleton, each ordered end to end, in pixel ``(u, v)``.
+
+    ``bridged[i]`` flags the samples of chain i interpolated across a crossing.
+    """
+
+    chains: list[np.ndarray]  # each (N, 2) float (u, v)
+    bridged: list[np.ndarray]  # each (N,) bool
+    crossings: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (C, 2) (u, v)
+
+
+@dataclass
+class _Branch:
+    path: np.ndarray  # (N, 2) int (row, col), ordered
+    cluster: list[int]  # cluster id at end 0 and end 1, -1 when free
+    alive: bool = True
+
+
+_K8 = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.float32)
+
+
+def _neighbour_count(skel: np.ndarray) -> np.ndarray:
+    return cv2.filter2D(skel.astype(np.float32), -1, _K8, borderType=cv2.BORDER_CONSTANT)
+
+
+def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
+    """Longest geodesic path (row, col) of each 8-connected component."""
+    rows, cols = np.nonzero(branch_mask)
+    n = rows.size
+    if n == 0:
+        return []
+    index = -np.ones(branch_mask.shape, dtype=np.int64)
+    index[rows, cols] = np.arange(n)
+    src, dst, w = [], [], []
+    h, wd = branch_mask.shape
+    for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        r2, c2 = rows + dr, cols + dc
+        ok = (r2 >= 0) & (r2 < h) & (c2 >= 0) & (c2 < wd)
+        j = np.full(n, -1)
+        j[ok] = index[r2[ok], c2[ok]]
+        has = j >= 0
+        src.append(np.flatnonzero(has))
+        dst.append(j[has])
+        w.append(np.full(int(has.sum()), np.hypot(dr, dc)))
+    src_a, dst_a, w_a = np.concatenate(src), np.concatenate(dst), np.concatenate(w)
+    graph = coo_matrix((w_a, (src_a, dst_a)), shape=(n, n)).tocsr()
+    n_comp, labels = connected_components(graph, directed=False)
+    paths = []
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
+    for c in range(n_comp):
+        members = order[bounds[c]:bounds[c + 1]]
+        if members.size == 1:
+            paths.append(np.array([[rows[members[0]], cols[members[0]]]]))
+            continue
+        sub = graph[members][:, members]
+        d0 = dijkstra(sub, directed=False, indices=0)
+        a = int(np.argmax(np.where(np.isfinite(d0), d0, -1)))
+        da, pred = dijkstra(sub, directed=False, indices=a, return_predecessors=True)
+        b = int(np.argmax(np.where(np.isfinite(da), da, -1)))
+        seq = [b]
+        while seq[-1] != a:
+            seq.append(int(pred[seq[-1]]))
+        seq = members[np.asarray(seq[::-1])]
+        paths.append(np.column_stack([rows[seq], cols[seq]]))
+    return paths
+
+
+def _path_length(path: np.ndarray) -> float:
+    if path.shape[0] < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(path.astype(float), axis=0), axis=1).sum())
+
+
+def _end_pose(path: np.ndarray, end: int, direction_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """End position (row, col) and unit direction pointing *out* of the branch there."""
+    p = path.astype(float) if end == 1 else path[::-1].astype(float)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    tip = p[-1]
+    inner = p[np.searchsorted(s, max(0.0, s[-1] - direction_px))] if p.shape[0] > 1 else tip
+    d = tip - inner
+    nrm = np.linalg.norm(d)
+    return tip, (d / nrm if nrm > 0 else np.zeros(2))
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na == 0 or nb == 0:
+        return np.pi / 2
+    return float(np.arccos(np.clip(a @ b / (na * nb), -1.0, 1.0)))
+
+
+def _bend(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> float:
+    """Summed turning (rad) going out of end a, along the chord, into end b."""
+    chord = pb - pa
+    if np.linalg.norm(chord) < 1.0:
+        return _angle(da, -db)
+    return _angle(da, chord) + _angle(chord, -db)
+
+
+def _best_pairing(costs: np.ndarray, unpaired_cost: float) -> list[tuple[int, int]]:
+    """Minimum-cost matching of k ends (each paired or left alone), exhaustive for k ≤ 8."""
+    k = costs.shape[0]
+    if k > 8:  # greedy fallback
+        pairs, used = [], set()
+        for flat in np.argsort(costs, axis=None):
+            i, j = divmod(int(flat), k)
+            if i < j and i not in used and j not in used and costs[i, j] < 2 * unpaired_cost:
+                pairs.append((i, j))
+                used |= {i, j}
+        return pairs
+
+    best: tuple[float, list[tuple[int, int]]] = (np.inf, [])
+
+    def rec(rest: tuple[int, ...], acc: float, chosen: list[tuple[int, int]]) -> None:
+        nonlocal best
+        if acc >= best[0]:
+            return
+        if not rest:
+            best = (acc, list(chosen))
+            return
+        i, others = rest[0], rest[1:]
+        rec(others, acc + unpaired_cost, chosen)
+        for j in others:
+            chosen.append((i, j))
+            rec(tuple(x for x in others if x != j), acc + costs[i, j], chosen)
+            chosen.pop()
+
+    rec(tuple(range(k)), 0.0, [])
+    return best[1]
+
+
+def _hermite(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> np.ndarray:
+    """Cubic Hermite samples (≈1 px apart) from pa leaving along da to pb arriving along -db."""
+    chord = float(np.linalg.norm(pb - pa))
+    n = max(2, int(np.ceil(chord)) + 1)
+    t = np.linspace(0.0, 1.0, n)[1:-1, None]
+    m0, m1 = da * chord, -db * chord
+    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+    return h00 * pa + h10 * m0 + h01 * pb + h11 * m1
+
+
+def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
+                   crossing_merge_px: float | None = None,
+                   spur_length_px: float | None = None,
+                   direction_px: float | None = None,
+                   max_bend_rad: float = 2.0) -> SkeletonTrace:
+    """Trace a bool skeleton into ordered chains through crossings.
+
+    ``radius_px`` is the cable half-width in pixels; by default, pairs of
+    junctions closer than ``14 * radius_px`` merge into one crossing (mBEST),
+    spurs shorter than ``2 * radius_px + 3`` are pruned and end directions are
+    measured over ``4 * radius_px + 6`` pixels. Ends at a crossing are paired
+    only when their summed bending is below ``max_bend_rad``.
+    """
+    skel = np.asarray(skel, dtype=bool)
+    r = max(1.0, float(radius_px))
+    merge_px = 14.0 * r if crossing_merge_px is None else crossing_merge_px
+    spur_px = 2.0 * r + 3.0 if spur_length_px is None else spur_length_px
+    dir_px = 4.0 * r + 6.0 if direction_px is None else direction_px
+
+    nb = _neighbour_count(skel)
+    junction = skel & (nb >= 3)
+    cut_radius = int(np.ceil(r)) + 1
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    region = cv2.dilate(junction.astype(np.uint8), disk) > 0
+    region_labels, n_regions = ndimage.label(region, structure=np.ones((3, 3)))
+    branch_mask = skel & ~region
+
+    # Attach the ends of each branch to the crossing region they touch.
+    grown = ndimage.grey_dilation(region_labels, size=(5, 5))
+    branches: list[_Branch] = []
+    for path in _branch_paths(branch_mask):
+        ends = []
+        for rc in (path[0], path[-1]):
+            ends.append(int(grown[rc[0], rc[1]]) - 1)
+        branches.append(_Branch(path, ends))
+
+    # Union-find over crossing regions (merge Y pairs joined by short branches).
+    parent = list(range(n_regions))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    # 1. prune spurs (a free end and a short length)
+    for br in branches:
+        c0, c1 = br.cluster
+        if (c0 < 0) != (c1 < 0) and _path_length(br.path) < spur_px:
+            br.alive = False
+
+    def degrees() -> np.ndarray:
+        deg = np.zeros(max(n_regions, 1), dtype=int)
+        for br in branches:
+            if br.alive:
+                for c in br.cluster:
+                    if c >= 0:
+                        deg[find(c)] += 1
+        return deg
+
+    # 2. a junction left with one branch (e.g. the fork at a blunt cable tip) is an end
+    deg = degrees()
+    for br in branches:
+        br.cluster = [c if c < 0 or deg[find(c)] != 1 else -1 for c in br.cluster]
+    # 3. two Y-junctions joined by a short branch are one X-crossing (mBEST)
+    deg = degrees()
+    for br in branches:
+        c0, c1 = br.cluster
+        if (br.alive and c0 >= 0 and c1 >= 0 and find(c0) != find(c1)
+                and deg[find(c0)] == 3 and deg[find(c1)] == 3
+                and _path_length(br.path) < merge_px):
+            br.alive = False
+            a, b = find(c0), find(c1)
+            parent[a] = b
+            deg[b] = 4
+    for br in branches:
+        br.cluster = [find(c) if c >= 0 else -1 for c in br.cluster]
+
+    # Pair branch ends at each crossing by least bending.
+    ends_at: dict[int, list[tuple[int, int]]] = {}
+    for bi, br in enumerate(branches):
+        if br.alive:
+            for e in (0, 1):
+                if br.cluster[e] >= 0:
+                    ends_at.setdefault(br.cluster[e], []).append((bi, e))
+    partner: dict[tuple[int, int], tuple[int, int]] = {}
+    poses = {}
+    crossings = []
+    for ends in ends_at.values():
+        pose = [_end_pose(branches[b].path, e, dir_px) for b, e in ends]
+        for key, ps in zip(ends, pose, strict=True):
+            poses[key] = ps
+        if len(ends) < 2:
+            continue
+        k = len(ends)
+        costs = np.full((k, k), np.inf)
+        for i, j in itertools.combinations(range(k), 2):
+            if ends[i][0] == ends[j][0] and k > 2:
+                continue  # do not close a branch on itself when others are there
+            costs[i, j] = costs[j, i] = _bend(pose[i][0], pose[i][1], pose[j][0], pose[j][1])
+        for i, j in _best_pairing(costs, unpaired_cost=max_bend_rad):
+            if costs[i, j] <= max_bend_rad:
+                partner[ends[i]] = ends[j]
+                partner[ends[j]] = ends[i]
+        if k >= 3:
+            crossings.append(np.mean([p[0] for p in pose], axis=0)[::-1])
+
+    # Walk chains from free ends, then whatever remains (closed loops).
+    visited = [not br.alive for br in branches]
+    chains, bridged = [], []
+
+    def walk(bi: int, entry: int) -> None:
+        pts, flags = [], []
+        while True:
+            visited[bi] = True
+            path = branches[bi].path.astype(float)
+            seg = path if entry == 0 else path[::-1]
+            pts.append(seg[:, ::-1])
+            flags.append(np.zeros(seg.shape[0], dtype=bool))
+            exit_end = 1 - entry
+            nxt = partner.get((bi, exit_end))
+            if nxt is None or visited[nxt[0]]:
+                break
+            pa, da = poses[(bi, exit_end)]
+            pb, db = poses[nxt]
+            bridge = _hermite(pa, da, pb, db)
+            if bridge.size:
+                pts.append(bridge[:, ::-1])
+                flags.append(np.ones(bridge.shape[0], dtype=bool))
+            bi, entry = nxt
+        chains.append(np.vstack(pts))
+        bridged.append(np.concatenate(flags))
+
+    for bi in range(len(branches)):
+        if visited[bi]:
+            continue
+        for e in (0, 1):
+            if (bi, e) not in partner:
+                walk(bi, e)
+                break
+    for bi in range(len(branches)):
+        if not visited[bi]:
+            walk(bi, 0)
+    cross = np.asarray(crossings) if crossings else np.zeros((0, 2))
+    return SkeletonTrace(chains, bridged, cross)
