@@ -1,0 +1,103 @@
+"""``cabletouch bench``: the scene sweep in both modes, written to bench.json and bench.md."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from app.bench import (
+    DEFAULT_JOBS,
+    DEFAULT_RANDOM,
+    RANDOM_SEED_BASE,
+    BenchError,
+    bench_document,
+    plan_jobs,
+    run_job,
+    run_sweep,
+    write_bench_json,
+    write_bench_md,
+)
+
+
+def _default_out() -> Path:
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    return Path("runs") / f"bench-{stamp}"
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    parts = ["cabletouch", "bench"]
+    if args.quick:
+        parts.append("--quick")
+    elif args.random != DEFAULT_RANDOM:
+        parts += ["--random", str(args.random)]
+    if args.jobs != DEFAULT_JOBS:
+        parts += ["--jobs", str(args.jobs)]
+    if args.seed != RANDOM_SEED_BASE and not args.quick:
+        parts += ["--seed", str(args.seed)]
+    if args.config:
+        parts += ["--config", args.config]
+    return shlex.join(parts)
+
+
+def _bench(args: argparse.Namespace, worker=run_job) -> int:
+    if args.jobs < 1:
+        print(f"cabletouch bench: error: --jobs must be >= 1 (got {args.jobs})", file=sys.stderr)
+        return 2
+    if args.config and not Path(args.config).is_file():
+        print(f"cabletouch bench: error: configuration file not found: {args.config}",
+              file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else _default_out()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        jobs = plan_jobs(out, quick=args.quick, random_n=args.random, config=args.config,
+                         seed_base=args.seed)
+    except BenchError as err:
+        print(f"cabletouch bench: error: {err}", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    rows = run_sweep(jobs, worker=worker, max_workers=args.jobs,
+                     show_progress=not args.no_progress)
+    doc = bench_document(rows, _command_line(args), time.perf_counter() - start)
+    write_bench_json(out / "bench.json", doc)
+    md = write_bench_md(out / "bench.md", doc)
+    errors = [r for r in rows if r.get("status") == "error"]
+    failed = sum(r.get("status") != "completed" for r in rows)
+    print(f"{len(rows)} run(s), {failed} not completed; wrote {out / 'bench.json'} and {md}")
+    for r in errors:
+        print(f"  {r['id']}: {r['reason']}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "bench", help="run the case studies, stress and random scenes in both modes")
+    p.add_argument("--quick", action="store_true", help="the four case studies only")
+    p.add_argument("--random", type=int, default=DEFAULT_RANDOM, metavar="N",
+                   help=f"number of seeded random scenes (default {DEFAULT_RANDOM})")
+    p.add_argument("--seed", type=int, default=RANDOM_SEED_BASE,
+                   help=f"seed of the first random scene (default {RANDOM_SEED_BASE})")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="folder for bench.json, bench.md and the run records "
+                        "(default runs/bench-<UTC time>)")
+    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS, metavar="N",
+                   help=f"worker processes (default {DEFAULT_JOBS})")
+    p.add_argument("--config", default=None, help="cell YAML (default: the simulated cell)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_bench)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``bench`` sub-command alone (``python -m app.cli_bench --quick``)."""
+    parser = argparse.ArgumentParser(prog="cabletouch")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
