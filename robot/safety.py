@@ -124,7 +124,7 @@ class SafetyEnvelope:
                 )
 
     def check_trajectory(self, traj: JointTrajectory, every: int = 5) -> None:
-        """Check velocities of every sample and poses of every ``every``-th sample and the last."""
+        """Check every sample's velocities, the last pose and every ``every``-th pose."""
         k = self.kinematics
         V = np.asarray(traj.velocities, dtype=float)
         vmax = k.velocity_limits * self.max_velocity_scaling
@@ -138,5 +138,6 @@ class SafetyEnvelope:
                 f"{k.velocity_limits[j]:.3f} rad/s limit",
             )
         n = len(traj.times)
-        for i in sorted({*range(0, n, max(1, every)), n - 1}):
+        # the end first (the usual offender, and the clearest message), then the way there
+        for i in [n - 1, *range(0, n - 1, max(1, every))]:
             self.check_configuration(traj.positions[i], float(traj.times[i]))

@@ -218,12 +218,13 @@ class TrajectoryPlanner:
             if not full.ok:
                 raise TrajectoryError(f"line goal is unreachable ({full.reason})")
         limits = self._sigma_limits(line, q0, max_speed_m_s)
-        for _ in range(4):
+        for _ in range(5):
             plan, worst = self._plan_line(line, q0, limits)
             if worst <= 1.0:
                 self.check(plan.trajectory)
                 return plan
-            limits = (limits[0] / worst, limits[1] / worst**2, limits[2] / worst**3)
+            w = worst * 1.05  # path-parameter limits were optimistic: slow down with a margin
+            limits = (limits[0] / w, limits[1] / w**2, limits[2] / w**3)
         raise TrajectoryError(f"line of {frame!r} keeps breaking the joint limits (x{worst:.2f})")
 
     def stop_along(self, plan: LinePlan, t: float, q_now: np.ndarray | None = None) -> LinePlan:
@@ -291,6 +292,8 @@ class TrajectoryPlanner:
         return traj
 
     def _sample_times(self, duration: float) -> np.ndarray:
+        if duration < 1e-9:
+            return np.zeros(1)
         n = max(int(np.ceil(duration / self.dt - 1e-9)), 1)
         times = np.arange(n + 1) * self.dt
         times[-1] = duration
