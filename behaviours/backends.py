@@ -94,7 +94,9 @@ class ExplorationParams:
     (the seed exactly) or ``default`` (the project's method).
     Beyond the seed: ``safe_height_m`` above the plane for lateral moves,
     ``max_steps_per_endpoint``, ``rotation_cone`` (rad, half-angle of the
-    rotation search), ``touch_threshold_m`` (deformation that counts as a
+    rotation search), ``end_cone`` (rad, ``default`` only: the narrower search
+    at an endpoint the visual ordering says faces no gap, i.e. a likely true
+    end), ``touch_threshold_m`` (deformation that counts as a
     touch), ``descent_speed_m_s`` and ``max_descent_m`` (below the safe
     height) of a descent, ``touch_retries`` (extra tries of a failed touch),
     ``hover_height_m`` for the inspection pass, ``pad_pitch_m`` (taxel pitch).
@@ -111,6 +113,7 @@ class ExplorationParams:
     safe_height_m: float = 0.02
     max_steps_per_endpoint: int = 40
     rotation_cone: float = math.radians(60.0)
+    end_cone: float = math.radians(30.0)
     touch_threshold_m: float = 0.0002
     descent_speed_m_s: float = 0.02
     max_descent_m: float = 0.04
@@ -123,7 +126,7 @@ class ExplorationParams:
             raise ValueError(f"ExplorationParams.mode must be one of {MODES}, got {self.mode!r}")
         for name in (
             "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
-            "rotation_cone", "touch_threshold_m", "descent_speed_m_s", "max_descent_m",
+            "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s", "max_descent_m",
             "hover_height_m", "pad_pitch_m",
         ):  # fmt: skip
             value = getattr(self, name)

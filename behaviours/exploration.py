@@ -107,7 +107,10 @@ class BeginExploration(Leaf):
         plane: Plane = self.get_input("plane")
         p = self.params
         R_d = geo.orientation_from(plane.normal, task.previous_point, task.point)
-        schedule = geo.RotationSchedule(p.theta, p.rotation_cone, p.mode)
+        cone = p.rotation_cone
+        if p.mode == "default" and task.target is None:
+            cone = min(p.end_cone, p.rotation_cone)  # a likely true end: search narrower
+        schedule = geo.RotationSchedule(p.theta, cone, p.mode)
         schedule.reset(R_d)
         point = geo.project_on_plane(task.point, plane.point, plane.normal)
         state = ExplorationState(
@@ -465,7 +468,7 @@ class RotateSearch(_StateLeaf):
         R = st.schedule.next()
         if R is None:
             st.task.cable.reached.add(st.task.index)
-            st.finish(f"true end: no cable within ±{np.degrees(self.params.rotation_cone):.0f}°")
+            st.finish(f"true end: no cable within ±{np.degrees(st.schedule.cone):.0f}°")
         else:
             st.R_d = R
         self.feedback_message = st.reason if st.done else f"rotate (try {st.schedule.tries})"
