@@ -1,0 +1,182 @@
+"""MotionController on SimArm: moves, guarded moves against a fake tactile surface, faults."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot.clock import VirtualClock
+from robot.interfaces import MotionStatus, SensorUnavailable, TactileFrame
+from robot.kinematics import SIA5F
+from robot.motion import MotionController
+from robot.safety import SafetyEnvelope
+from robot.sim.arm import NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES, SimArm
+
+ARM = SIA5F(tool_frames=NOMINAL_TOOL_FRAMES)
+SURFACE_Z = 0.100
+
+
+class SurfaceTactile:
+    """Says "touch" (positive deformation) once the true pad is below a surface height.
+
+    From ``unavailable_after`` on (clock time) it answers :class:`SensorUnavailable`.
+    """
+
+    def __init__(self, arm: SimArm, clock: VirtualClock, surface_z: float) -> None:
+        self.arm, self.clock, self.surface_z = arm, clock, surface_z
+        self.unavailable_after = np.inf
+        self.calls = 0
+
+    def connect(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def compute_bias(self) -> None: ...
+
+    def frames_since(self, t: float) -> list[TactileFrame]:
+        return []
+
+    def latest(self) -> TactileFrame | SensorUnavailable:
+        self.calls += 1
+        now = self.clock.now()
+        if now >= self.unavailable_after:
+            return SensorUnavailable(since=self.unavailable_after, reason="serial timeout")
+        depth = max(0.0, self.surface_z - self.arm.true_frame_pose("pad")[2, 3])
+        m = np.full((6, 2), depth)
+        return TactileFrame(timestamp=now, volts=m * 1e3, deformation_m=m)
+
+
+def touched(frame: TactileFrame) -> bool:
+    return bool(frame.deformation_m.max() > 0.0)
+
+
+def run_until_done(clock: VirtualClock, handle, limit_s: float = 30.0) -> None:
+    t_end = clock.now() + limit_s
+    while not handle.done() and clock.now() < t_end:
+        clock.advance(0.02)  # the tree's tick
+    assert handle.done(), f"motion still running after {limit_s} s: {handle.result()}"
+
+
+@pytest.fixture()
+def cell():
+    clock = VirtualClock()
+    arm = SimArm(ARM, clock, NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES)
+    arm.connect()
+    tactile = SurfaceTactile(arm, clock, SURFACE_Z)
+    mc = MotionController(arm, ARM, SafetyEnvelope(ARM), clock, tactile)
+    yield clock, arm, tactile, mc
+    arm.close()
+
+
+def _pad_pose(xyz) -> np.ndarray:
+    T = ARM.fk(NOMINAL_Q_HOME, "pad")
+    T[:3, 3] = xyz
+    return T
+
+
+def _go_above_surface(clock, mc, height=0.03) -> None:
+    h = mc.move_to(_pad_pose([0.42, 0.02, SURFACE_Z + height]))
+    run_until_done(clock, h)
+    assert h.result().status == MotionStatus.SUCCEEDED
+
+
+def test_move_to_reaches_the_pose_and_reports_robot_time(cell) -> None:
+    clock, arm, _, mc = cell
+    goal = _pad_pose([0.40, 0.05, 0.15])
+    h = mc.move_to(goal)
+    assert not h.done()
+    run_until_done(clock, h)
+    r = h.result()
+    assert r.status == MotionStatus.SUCCEEDED
+    np.testing.assert_allclose(arm.true_frame_pose("pad"), goal, atol=1e-5)
+    np.testing.assert_allclose(r.extra["stop_pose"], goal, atol=1e-5)
+    assert 0.3 < r.duration_s < 3.0
+
+
+def test_move_linear_goes_10_mm_ahead(cell) -> None:
+    clock, arm, _, mc = cell
+    _go_above_surface(clock, mc)
+    start = arm.true_frame_pose("pad")
+    goal = start.copy()
+    goal[:3, 3] += start[:3, 1] * 0.010  # 10 mm along the pad's y axis
+    h = mc.move_linear(goal)
+    run_until_done(clock, h)
+    assert h.result().status == MotionStatus.SUCCEEDED
+    np.testing.assert_allclose(arm.true_frame_pose("pad")[:3, 3], goal[:3, 3], atol=1e-5)
+
+
+@pytest.mark.parametrize("speed", [0.005, 0.02])
+def test_guarded_descent_stops_within_1_mm_past_the_trigger(cell, speed) -> None:
+    clock, arm, tactile, mc = cell
+    _go_above_surface(clock, mc, height=0.02)
+    calls_before = tactile.calls
+    h = mc.guarded_move([0, 0, -1], speed, 0.05, touched)
+    run_until_done(clock, h)
+    r = h.result()
+    assert r.status == MotionStatus.TRIGGERED
+    e = r.extra
+    # the trigger is the first control cycle with the pad below the surface
+    assert e["trigger_travel_m"] == pytest.approx(0.02, abs=speed * 0.0011)
+    assert 0.0 <= e["overshoot_m"] < 1e-3
+    assert SURFACE_Z - 1e-3 < e["stop_pose"][2, 3] < SURFACE_Z
+    np.testing.assert_allclose(e["stop_pose"], arm.true_frame_pose("pad"), atol=1e-9)
+    np.testing.assert_allclose(arm.joint_velocities(), 0.0, atol=1e-9)
+    assert e["travel_m"] == pytest.approx(e["trigger_travel_m"] + e["overshoot_m"])
+    # descent at constant speed: the trigger comes a bit more than 20 mm / speed after the start
+    moving_s = e["trigger_time"] - h.t_start
+    assert 0.02 / speed < moving_s < 0.02 / speed + 0.2
+    # the predicate saw the newest frame at every 1 ms cycle of the move
+    assert tactile.calls - calls_before == pytest.approx(moving_s / 0.001, abs=1.5)
+
+
+def test_guarded_move_without_contact_ends_at_max_distance(cell) -> None:
+    clock, arm, _, mc = cell
+    _go_above_surface(clock, mc, height=0.03)
+    z0 = arm.true_frame_pose("pad")[2, 3]
+    h = mc.guarded_move([0, 0, -1], 0.02, 0.01, touched)
+    run_until_done(clock, h)
+    r = h.result()
+    assert r.status == MotionStatus.MAX_DISTANCE
+    assert r.extra["travel_m"] == pytest.approx(0.01, abs=1e-6)
+    assert arm.true_frame_pose("pad")[2, 3] == pytest.approx(z0 - 0.01, abs=1e-6)
+
+
+def test_sensor_unavailable_stops_with_a_fault(cell) -> None:
+    clock, arm, tactile, mc = cell
+    _go_above_surface(clock, mc, height=0.03)
+    tactile.unavailable_after = clock.now() + 0.2
+    h = mc.guarded_move([0, 0, -1], 0.02, 0.02, touched)
+    run_until_done(clock, h)
+    r = h.result()
+    assert r.status == MotionStatus.FAULT
+    assert r.reason.startswith(f"sensor unavailable since {tactile.unavailable_after:.3f}")
+    np.testing.assert_allclose(arm.joint_velocities(), 0.0, atol=1e-9)
+    assert r.extra["travel_m"] < 0.006  # stopped soon after 0.2 s, far from the 20 mm
+
+
+def test_cancel_stops_a_guarded_move(cell) -> None:
+    clock, arm, _, mc = cell
+    _go_above_surface(clock, mc, height=0.03)
+    h = mc.guarded_move([0, 0, -1], 0.02, 0.02, touched)
+    clock.advance(0.3)
+    h.cancel()
+    run_until_done(clock, h)
+    assert h.result().status == MotionStatus.CANCELLED
+    assert h.result().extra["travel_m"] < 0.01
+
+
+def test_unreachable_goal_comes_back_as_unreachable_and_nothing_moves(cell) -> None:
+    clock, arm, _, mc = cell
+    n = len(arm.executed)
+    h = mc.move_to(_pad_pose([0.90, 0.0, 0.10]))
+    assert h.done() and h.result().status == MotionStatus.UNREACHABLE
+    assert "out_of_reach" in h.result().reason
+    assert len(arm.executed) == n
+
+
+def test_guarded_move_rejects_bad_arguments(cell) -> None:
+    _, _, _, mc = cell
+    with pytest.raises(ValueError, match="direction_world"):
+        mc.guarded_move([0, 0, 0], 0.02, 0.01, touched)
+    with pytest.raises(ValueError, match="speed and max_distance"):
+        mc.guarded_move([0, 0, -1], -0.02, 0.01, touched)
