@@ -110,6 +110,7 @@ class Renderer:
         self._instance_lut = np.zeros(n + 1, np.uint16)
         self._albedo_lut = np.zeros((n + 1, 3), np.float32)
         self._tri_offset = np.zeros(n + 1, np.int64)
+        self._connector_lut = np.zeros(n + 1, bool)
         tris, normals = [], []
         v_off = t_off = 0
         for obj in objs:
@@ -118,6 +119,7 @@ class Renderer:
             self._instance_lut[gid] = obj.index + 1 if obj.kind == "cable" else 0
             self._albedo_lut[gid] = np.asarray(obj.color, np.float32) / 255.0
             self._tri_offset[gid] = t_off
+            self._connector_lut[gid] = obj.part == "connector"
             tris.append(obj.mesh.triangles.astype(np.int64) + v_off)
             normals.append(obj.mesh.vertex_normals)
             v_off += len(obj.mesh.vertices)
@@ -175,6 +177,10 @@ class Renderer:
     def instance_of(self, geometry_ids: np.ndarray) -> np.ndarray:
         """Cable index + 1 of each geometry id, 0 when it is not a cable."""
         return self._instance_lut[np.minimum(geometry_ids, len(self.objects))]
+
+    def is_connector(self, geometry_ids: np.ndarray) -> np.ndarray:
+        """Whether each geometry id is a cable's connector."""
+        return self._connector_lut[np.minimum(geometry_ids, len(self.objects))]
 
     # --- rendering ----------------------------------------------------------------------
     def render(self, world_T_camera: np.ndarray, rng: np.random.Generator | None = None) -> Render:
@@ -247,22 +253,31 @@ class Renderer:
         glare_w = np.zeros(classes.shape, np.float32)
         cable = classes == CLASS_CABLE
         if self.world.glare and cable.any():
-            n = self.world.plane_normal
-            p = points[cable]
-            w = np.zeros(len(p), np.float32)
-            for g in self.world.glare:
-                rel = p - g.center
-                rel -= np.outer(rel @ n, n)
-                r = np.linalg.norm(rel, axis=1) / g.radius
-                # full strength inside 70 % of the radius, smooth fall-off to the rim
-                edge = np.clip((1.0 - r) / 0.3, 0.0, 1.0)
-                w = np.maximum(w, g.strength * edge * edge * (3 - 2 * edge))
+            w = self.glare_weight(points[cable])
             glare_w[cable] = w
+            n = self.world.plane_normal
             plane_rgb = self._albedo_lut[self._plane_gid] * (
                 self.lighting.ambient + self.lighting.diffuse * max(float(n @ light), 0.0)
             )
             rgb[cable] = (1 - w[:, None]) * rgb[cable] + w[:, None] * plane_rgb
         return rgb, glare_w
+
+    def glare_weight(self, points: np.ndarray) -> np.ndarray:
+        """How much glare washes out cable surface points (N, 3): 0 none .. strength.
+
+        Full strength inside 70 % of a patch's radius (measured in the plane),
+        a smoothstep fall-off to its rim; a point is *in glare* (colour gone,
+        no depth) where the weight exceeds 0.5.
+        """
+        n = self.world.plane_normal
+        w = np.zeros(len(points), np.float32)
+        for g in self.world.glare:
+            rel = points - g.center
+            rel = rel - np.outer(rel @ n, n)
+            r = np.linalg.norm(rel, axis=1) / g.radius
+            edge = np.clip((1.0 - r) / 0.3, 0.0, 1.0)
+            w = np.maximum(w, g.strength * edge * edge * (3 - 2 * edge))
+        return w
 
     def _noise(self, table: np.ndarray, shape: tuple[int, ...], rng) -> np.ndarray:
         """A frame of i.i.d. N(0, 1) noise: a slice of a pre-drawn table at a random offset.

@@ -96,6 +96,7 @@ class SceneObject:
     index: int
     mesh: meshes.Mesh
     color: tuple[int, int, int]
+    part: str = "body"  # "connector" for a cable's connector
 
 
 def _centerline_uv(spec: CableSpec) -> np.ndarray:
@@ -360,6 +361,7 @@ class World:
                         cable.index,
                         meshes.cylinder(conn.start, conn.end, conn.radius, normal, tube_sides),
                         conn.color,
+                        "connector",
                     )
                 )
         for occ in self.occluders:

@@ -20,7 +20,7 @@ occluders:
   - name: cloth
     kind: sheet
     center: [0.0, 0.0]
-    size: [0.15, 0.12, 0.001]
+    size: [0.137, 0.12, 0.001]
     color: [90, 130, 90]
 camera:
   position: [0.42, 0.0, 0.52]

@@ -1,0 +1,134 @@
+"""Ground truth of a simulated capture: each cable's centreline and which parts the camera missed.
+
+A centreline sample is *hidden* when the camera cannot see its top surface
+point (centre + radius along the plane normal). It is decided with the
+renderer's own ``RaycastingScene``: a ray from the camera centre to the top
+point that hits anything more than half a radius before it is blocked (by an
+``occluder``, or by a ``cable`` lying on top at a crossing; the cable's own
+connector sleeving its end does not count); a top point that
+projects outside the image is ``outside_view``; one whose glare weight
+(:meth:`Renderer.glare_weight`) exceeds 0.5 is ``glare`` (its colour and depth
+are gone, so a segmenter misses it). The first reason in that order is kept.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robot.sim.renderer import CLASS_CABLE, CLASS_OCCLUDER, Renderer
+
+VISIBLE = ""
+HIDDEN_REASONS = ("occluder", "cable", "outside_view", "glare")
+
+
+@dataclass(frozen=True)
+class CableTruth:
+    index: int
+    name: str
+    radius: float
+    centerline: np.ndarray  # (N, 3) world, <= 1 mm spacing
+    hidden: np.ndarray  # (N,) bool
+    hidden_by: list[str]  # (N,) "" when visible, else one of HIDDEN_REASONS
+    connectors: list[dict]
+
+    @property
+    def endpoints(self) -> np.ndarray:
+        return self.centerline[[0, -1]]
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.centerline, axis=0), axis=1).sum())
+
+    @property
+    def hidden_length(self) -> float:
+        """Length of centreline (m) between hidden samples."""
+        seg = np.linalg.norm(np.diff(self.centerline, axis=0), axis=1)
+        return float(seg[self.hidden[1:] & self.hidden[:-1]].sum())
+
+    def to_dict(self) -> dict:
+        return {
+            "index": self.index,
+            "name": self.name,
+            "radius": self.radius,
+            "centerline": self.centerline.tolist(),
+            "endpoints": self.endpoints.tolist(),
+            "hidden": self.hidden.tolist(),
+            "hidden_by": self.hidden_by,
+            "length_m": self.length,
+            "hidden_length_m": self.hidden_length,
+            "connectors": self.connectors,
+        }
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    scene: str
+    cables: list[CableTruth]
+    plane_point: np.ndarray
+    plane_normal: np.ndarray
+    world_T_camera: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {
+            "scene": self.scene,
+            "frame": "world",
+            "units": "m",
+            "plane": {"point": self.plane_point.tolist(), "normal": self.plane_normal.tolist()},
+            "camera_pose": self.world_T_camera.tolist(),
+            "cables": [c.to_dict() for c in self.cables],
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict()))
+
+
+def compute_ground_truth(renderer: Renderer, world_T_camera: np.ndarray) -> GroundTruth:
+    """Per-cable centreline, endpoints and hidden mask as seen from ``world_T_camera``."""
+    world = renderer.world
+    T = np.asarray(world_T_camera, dtype=float)
+    origin = T[:3, 3]
+    K, W, H = renderer.K, renderer.width, renderer.height
+    cables = []
+    for cable in world.cables:
+        top = cable.centerline + cable.radius * world.plane_normal
+        rays = np.concatenate([np.broadcast_to(origin, top.shape), top - origin], axis=1)
+        hit = renderer.cast(rays.astype(np.float32))
+        dist = np.linalg.norm(top - origin, axis=1)
+        gap = (1.0 - hit["t_hit"]) * dist  # how far in front of the top point the ray stopped
+        kind = renderer.kind_of(hit["geometry_ids"])
+        own = renderer.instance_of(hit["geometry_ids"]) == cable.index + 1
+        # the cable's own connector sleeves its end samples: that is not an occlusion
+        sleeve = own & renderer.is_connector(hit["geometry_ids"])
+        blocked = (gap > 0.5 * cable.radius) & ~sleeve
+        pc = (top - origin) @ T[:3, :3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = K[0, 0] * pc[:, 0] / pc[:, 2] + K[0, 2]
+            v = K[1, 1] * pc[:, 1] / pc[:, 2] + K[1, 2]
+        outside = ~((pc[:, 2] > 0) & (u >= -0.5) & (u < W - 0.5) & (v >= -0.5) & (v < H - 0.5))
+        glare = renderer.glare_weight(top) > 0.5
+        reason = np.full(len(top), VISIBLE, dtype=object)
+        reason[glare] = "glare"
+        reason[outside] = "outside_view"
+        reason[blocked & (kind == CLASS_CABLE)] = "cable"
+        reason[blocked & (kind == CLASS_OCCLUDER)] = "occluder"
+        hidden = reason != VISIBLE
+        connectors = [
+            {"start": c.start.tolist(), "end": c.end.tolist(), "radius": c.radius}
+            for c in cable.connectors
+        ]
+        cables.append(
+            CableTruth(
+                cable.index,
+                cable.name,
+                cable.radius,
+                cable.centerline.copy(),
+                hidden.astype(bool),
+                [str(r) for r in reason],
+                connectors,
+            )
+        )
+    return GroundTruth(world.scene.name, cables, world.plane_point, world.plane_normal, T.copy())
