@@ -74,13 +74,14 @@ class VisualParams:
     min_area_px: int = 150
     cluster_max_samples: int = 2000
     min_cable_length_m: float = 0.05  # clusters whose curves are all shorter are dropped
-    min_chain_length_m: float = 0.008
+    min_chain_length_m: float = 0.015
     plane_step_px: int = 6
     ransac_threshold_m: float = 0.003
     paper_ordering: OrderingParams = field(default_factory=lambda: OrderingParams(
         max_step_m=0.045, max_turn_rad=np.deg2rad(60.0)))
     default_ordering: OrderingParams = field(default_factory=lambda: OrderingParams(
-        max_step_m=0.02, join_gap_m=0.012, max_gap_m=0.30))
+        max_step_m=0.02, join_gap_m=0.012, max_gap_m=0.30,
+        max_gap_angle_rad=np.deg2rad(70.0)))
     seed: int = 0
 
     def ordering_params(self) -> OrderingParams:

@@ -99,7 +99,8 @@ class ClassicalSegmenter:
 
         z_med = float(np.median(depth_f[valid_f & sub]))
         width_px = 2.0 * self.max_cable_radius_m * K[0, 0] / z_med
-        cable = self._remove_wide(cable, width_px)
+        tall = valid_f & (height >= self.max_height_m)
+        cable = self._remove_obstacles(cable, width_px, lab, tall, ~valid_f, self.min_area_px)
         cable = remove_small_contours(cable, self.min_area_px)
         cable = remove_small_components(cable, self.min_area_px)
 
@@ -165,8 +166,14 @@ class ClassicalSegmenter:
         return (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
 
     @staticmethod
-    def _remove_wide(mask: np.ndarray, cable_width_px: float) -> np.ndarray:
-        """Drop regions that hold a disc wider than 2.2 cable widths (not a cable)."""
+    def _remove_obstacles(mask: np.ndarray, cable_width_px: float, lab: np.ndarray,
+                          tall: np.ndarray, no_depth: np.ndarray, min_area_px: int,
+                          sliver_delta_e: float = 25.0) -> np.ndarray:
+        """Remove what is not a cable: regions holding a disc wider than 2.2 cable
+        widths (sheets, box tops), and the slivers (side faces, depth-dropout
+        edges) within one cable width of such a region or of a tall object that
+        have no depth or a colour close to that obstacle's own (lightness
+        weighted 0.35)."""
         d = int(np.ceil(2.2 * cable_width_px)) | 1
         if d < 3 or not mask.any():
             return mask
@@ -175,10 +182,27 @@ class ClassicalSegmenter:
         ds = max(3, (d // 4) | 1)
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ds, ds))
         wide = cv2.morphologyEx(small, cv2.MORPH_OPEN, disk)
-        if not wide.any():
-            return mask
         wide_full = cv2.resize(wide.astype(np.float32), (mask.shape[1], mask.shape[0]),
                                interpolation=cv2.INTER_LINEAR) > 0.25
-        wide_full = cv2.dilate(wide_full.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-        return mask & ~wide_full
-
+        core = (wide_full & mask) | remove_small_components(tall, min_area_px)
+        if not core.any():
+            return mask
+        grown5 = cv2.dilate(wide_full.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        out = mask & ~grown5
+        w = int(np.ceil(cable_width_px)) | 1
+        n, labels = cv2.connectedComponents(core.astype(np.uint8), connectivity=8)
+        grown = cv2.dilate(labels.astype(np.float32), np.ones((w + 6, w + 6), np.uint8))
+        band = out & (grown > 0)
+        if not band.any():
+            return out
+        wl = np.array([0.35, 1.0, 1.0], dtype=np.float32)
+        for k in range(1, n):
+            near = band & (grown == k)
+            if not near.any():
+                continue
+            colour = lab[labels == k].mean(axis=0)
+            de = np.sqrt(np.sum(((lab[near] - colour) * wl) ** 2, axis=1))
+            rr, cc = np.nonzero(near)
+            sel = (de < sliver_delta_e) | no_depth[rr, cc]
+            out[rr[sel], cc[sel]] = False
+        return remove_small_components(out, min_area_px)
