@@ -99,6 +99,10 @@ class RecordData:
         self._cache[rel] = value
         return value
 
+    def miss_all(self, pattern: str) -> None:
+        """Note that no file of a per-cable pattern exists (no cable in the record)."""
+        self._miss(pattern)
+
     # -- typed readers ---------------------------------------------------
     def json(self, rel: str) -> Any:
         return self._load(rel, lambda p: json.loads(p.read_text()))
@@ -391,8 +395,10 @@ def _fig_segmented(data: RecordData, fig: Figure) -> None:
 
 
 def _per_cable(data: RecordData, stage: str) -> list[tuple[int, np.ndarray]]:
-    return [(i, p) for i in data.cable_indices()
-            if (p := data.stage(i, stage)) is not None and len(p)]
+    cables = data.cable_indices()
+    if not cables:
+        data.miss_all(f"clouds/cable*_{stage}.ply")
+    return [(i, p) for i in cables if (p := data.stage(i, stage)) is not None and len(p)]
 
 
 def _fig_skeleton_support(data: RecordData, fig: Figure) -> None:
@@ -435,6 +441,8 @@ def _draw_sort(data: RecordData, fig: Figure, which: str, fallback_stage: str | 
                title: str) -> None:
     ax = _ax3d(fig, 111, title)
     drawn: list[np.ndarray] = []
+    if not data.cable_indices():
+        data.miss_all(f"endpoints/cable*_{which}.json")
     for i in data.cable_indices():
         sort = data.sort(i, which)
         segments = _sort_segments(sort) if sort else []
@@ -517,6 +525,8 @@ def _fig_touches_3d(data: RecordData, fig: Figure) -> None:
 def _fig_merged(data: RecordData, fig: Figure) -> None:
     ax = _ax3d(fig, 111, "merged visual + tactile cloud")
     drawn = []
+    if not data.cable_indices():
+        data.miss_all("clouds/cable*_merged.ply")
     for i in data.cable_indices():
         visual = data.stage(i, "proj")
         tactile = data.stage(i, "tactile")
@@ -544,6 +554,8 @@ def _fig_spline(data: RecordData, fig: Figure) -> None:
     drawn = []
     res = data.result() or {}
     cables = res.get("cables") or []
+    if not data.cable_indices():
+        data.miss_all("clouds/cable*_interpolated.ply")
     for i in data.cable_indices():
         curve = data.reconstruction(i)
         if curve is None or not len(curve):
