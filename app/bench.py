@@ -98,7 +98,8 @@ def plan_jobs(out_dir: str | Path, quick: bool = False, random_n: int = DEFAULT_
         for mode in modes:
             jobs.append({
                 "id": f"{label}/{mode}", "scene": scene, "label": label, "kind": kind,
-                "mode": mode, "config": None if config is None else str(config),
+                "mode": mode, "seed": None,  # None: the configuration's sim.seed
+                "config": None if config is None else str(config),
                 "out_dir": str(out / "runs" / f"{label}-{mode}"),
             })
     return jobs
