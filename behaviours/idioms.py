@@ -50,6 +50,7 @@ class Scoped(PortsMixin, composites.Composite):
         self._phase = "idle"
         self._main_status = Status.INVALID
         self.post_runs = 0  # how many times the post step has completed (introspection, tests)
+        self.last_post_status = Status.INVALID  # how the post step last ended
 
     @property
     def main(self) -> behaviour.Behaviour:
@@ -90,6 +91,7 @@ class Scoped(PortsMixin, composites.Composite):
     def _finish(self) -> Status:
         self._phase = "idle"
         self.post_runs += 1
+        self.last_post_status = self.post.status
         if self.post.status != Status.SUCCESS:
             why = self.post.feedback_message
             self.feedback_message = f"post step '{self.post.name}' failed: {why}"
@@ -119,5 +121,6 @@ class Scoped(PortsMixin, composites.Composite):
             self.clock.sleep(self.preempt_period_s)
         if self.post.status == Status.SUCCESS:
             self.feedback_message = f"preempted; '{self.post.name}' done"
+        self.last_post_status = self.post.status
         self._phase = "idle"
         self.post_runs += 1

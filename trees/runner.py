@@ -21,7 +21,7 @@ def run_tree(
 
     On the virtual clock ``sleep`` advances simulated time; on the wall clock
     it waits. Returns the root's final status (RUNNING if ``max_ticks`` ran
-    out: the tree is then interrupted, so every scope retracts). ``on_tick``
+    out: the tree is then preempted with :func:`stop_tree`, so every scope retracts). ``on_tick``
     is called after each tick.
     """
     if tick_period_s <= 0:
@@ -36,5 +36,12 @@ def run_tree(
         if status in (Status.SUCCESS, Status.FAILURE):
             return status
         clock.sleep(tick_period_s)
-    tree.interrupt()
+    stop_tree(tree)
     return Status.RUNNING
+
+
+def stop_tree(tree: py_trees.trees.BehaviourTree) -> None:
+    """Preempt the whole tree (e.g. on SIGINT): every running leaf cancels its motion in
+    ``terminate(INVALID)`` and every ``Scoped`` runs its post step (the pad retracts)."""
+    if tree.root.status == Status.RUNNING:
+        tree.root.stop(Status.INVALID)

@@ -11,10 +11,16 @@
 from __future__ import annotations
 
 import numpy as np
+import py_trees
+from py_trees.common import Access
 
 from behaviours.backends import Backends, ExplorationParams, MemoryRecorder
+from behaviours.state import CableWork, endpoint_tasks
+from perception.ordering import ordering_from_segments
+from perception.plane import Plane
 from robot.clock import VirtualClock
 from robot.interfaces import MotionResult, MotionStatus, SensorUnavailable, TactileFrame
+from trees.builder import build_tree
 
 ROWS, COLS, PITCH = 6, 2, 0.004
 
@@ -90,6 +96,7 @@ class FakeMotion:
         self.pose[:3, 3] = [0.4, 0.0, 0.3]
         self.calls: list[tuple[str, np.ndarray]] = []
         self.cancelled = 0
+        self.cancel_poses: list[np.ndarray] = []
         self.plane = None
         self.fault_next_guarded = 0
 
@@ -115,6 +122,7 @@ class FakeMotion:
             self.pose = start.copy()
             self.pose[:3, 3] = start[:3, 3] + f * (target[:3, 3] - start[:3, 3])
             self.cancelled += 1
+            self.cancel_poses.append(self.pose.copy())
 
         return FakeHandle(self.clock, t_end, MotionResult(MotionStatus.SUCCEEDED), done, cancel)
 
@@ -126,10 +134,17 @@ class FakeMotion:
 
     def guarded_move(self, direction, speed, max_distance, stop_predicate, frame):
         self.calls.append(("guarded", self.pose.copy()))
-        if self.fault_next_guarded > 0:
+        if self.fault_next_guarded > 0:  # moves 5 mm down, then the monitor loses the sensor
             self.fault_next_guarded -= 1
-            return FakeHandle(self.clock, self.clock.now() + 0.01,
-                              MotionResult(MotionStatus.FAULT, "sensor unavailable"))
+            down = self.pose.copy()
+            down[:3, 3] += 0.005 * np.asarray(direction, dtype=float)
+
+            def faulted():
+                self.pose = down
+
+            return FakeHandle(self.clock, self.clock.now() + 0.25,
+                              MotionResult(MotionStatus.FAULT, "sensor unavailable: stalled"),
+                              faulted)
         start = self.pose.copy()
         d = np.asarray(direction, dtype=float)
         travel = 0.0
@@ -154,6 +169,7 @@ class FakeMotion:
             self.pose = start.copy()
             self.pose[:3, 3] = start[:3, 3] + min(f, 1.0) * travel * d
             self.cancelled += 1
+            self.cancel_poses.append(self.pose.copy())
 
         return FakeHandle(self.clock, t0 + travel / speed,
                           MotionResult(status, extra={"stop_pose": pose.copy(),
@@ -165,12 +181,18 @@ class FakeTactile:
         self.clock, self.motion, self.cable = clock, motion, cable
         self.biases = 0
         self.stalled = False
+        self.stall_at_bias = None  # after this many biases, the next stall_reads reads fail
+        self.stall_reads = 0
 
     def connect(self): ...
 
     def close(self): ...
 
     def latest(self):
+        if self.stall_at_bias is not None and self.biases >= self.stall_at_bias \
+                and self.stall_reads > 0:
+            self.stall_reads -= 1
+            return SensorUnavailable(since=self.clock.now(), reason="stalled")
         if self.stalled:
             return SensorUnavailable(since=self.clock.now(), reason="no frame for 5 ms")
         return TactileFrame(self.clock.now(), np.zeros((ROWS, COLS)),
@@ -201,3 +223,54 @@ def make_cell(centerline_xy, mode="default", reach_x=(0.0, 1.0), **params):
     backends = Backends(camera=FakeCamera(), motion=motion, tactile=tactile, clock=clock,
                         recorder=MemoryRecorder(), params=p)
     return backends, cable, motion, tactile, clock
+
+
+PLANE = Plane(np.array([0.42, 0.0, 0.10]), np.array([0.0, 0.0, 1.0]))
+
+TEST_TREE = """<?xml version="1.0"?>
+<root BTCPP_format="4" main_tree_to_execute="Test">
+  <include path="explore_endpoint.xml"/>
+  <BehaviorTree ID="Test" touch_attempts="3">
+    <ForEachItem name="ForEachEndpoint" items="{endpoints}" item="{endpoint}">
+      <SubTree ID="ExploreEndpoint" name="Explore" endpoint="{endpoint}" plane="{plane}"
+               touch_attempts="{touch_attempts}"/>
+    </ForEachItem>
+  </BehaviorTree>
+</root>
+"""
+
+
+def centerline(n: int = 400) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)
+    return np.column_stack([0.35 + 0.15 * s, 0.04 * np.sin(np.pi * s)])
+
+
+def arc_param(points_xy: np.ndarray, s0: float, s1: float, step: float = 0.005) -> np.ndarray:
+    seg = np.diff(points_xy, axis=0)
+    u = np.r_[0, np.cumsum(np.linalg.norm(seg, axis=1))]
+    q = np.arange(s0, s1 + 1e-9, step)
+    return np.column_stack([np.interp(q, u, points_xy[:, 0]), np.interp(q, u, points_xy[:, 1])])
+
+
+def setup_scene(tmp_path, mode="default", gap=(0.05, 0.10), **params):
+    line = centerline()
+    backends, cable, motion, tactile, clock = make_cell(line, mode=mode, **params)
+    z = PLANE.point[2] + (cable.radius if mode == "default" else 0.0)
+    total = float(np.sum(np.linalg.norm(np.diff(line, axis=0), axis=1)))
+    segs = [arc_param(line, 0.0, gap[0]), arc_param(line, gap[1], total)]
+    segs = [np.column_stack([s, np.full(len(s), z)]) for s in segs]
+    work = CableWork(index=0, radius_m=cable.radius)
+    o = ordering_from_segments(segs, mode, normal=PLANE.normal)
+    work.ordering, work.segments, work.endpoints = o, list(o.segments), o.endpoints
+    work.sorted_points = o.sorted_points
+    tasks = endpoint_tasks(work, o)
+    bb = py_trees.blackboard.Client(name="test")
+    bb.register_key("/endpoints", access=Access.WRITE)
+    bb.register_key("/plane", access=Access.WRITE)
+    bb.set("/endpoints", tasks)
+    bb.set("/plane", PLANE)
+    xml = tmp_path / "test_explore.xml"
+    xml.write_text(TEST_TREE)
+    tree = build_tree(xml, backends)
+    tree.setup()
+    return tree, backends, cable, motion, tactile, clock, work, o

@@ -5,64 +5,10 @@ from __future__ import annotations
 import numpy as np
 import py_trees
 import pytest
-from fakecell import make_cell, polyline_distance
-from py_trees.common import Access, Status
+from fakecell import PLANE, polyline_distance, setup_scene
+from py_trees.common import Status
 
-from behaviours.state import CableWork, endpoint_tasks
-from perception.ordering import ordering_from_segments
-from perception.plane import Plane
-from trees.builder import build_tree
 from trees.runner import run_tree
-
-PLANE = Plane(np.array([0.42, 0.0, 0.10]), np.array([0.0, 0.0, 1.0]))
-
-TEST_TREE = """<?xml version="1.0"?>
-<root BTCPP_format="4" main_tree_to_execute="Test">
-  <include path="explore_endpoint.xml"/>
-  <BehaviorTree ID="Test" touch_attempts="3">
-    <ForEachItem name="ForEachEndpoint" items="{endpoints}" item="{endpoint}">
-      <SubTree ID="ExploreEndpoint" name="Explore" endpoint="{endpoint}" plane="{plane}"
-               touch_attempts="{touch_attempts}"/>
-    </ForEachItem>
-  </BehaviorTree>
-</root>
-"""
-
-
-def centerline(n: int = 400) -> np.ndarray:
-    s = np.linspace(0.0, 1.0, n)
-    return np.column_stack([0.35 + 0.15 * s, 0.04 * np.sin(np.pi * s)])
-
-
-def arc_param(points_xy: np.ndarray, s0: float, s1: float, step: float = 0.005) -> np.ndarray:
-    seg = np.diff(points_xy, axis=0)
-    u = np.r_[0, np.cumsum(np.linalg.norm(seg, axis=1))]
-    q = np.arange(s0, s1 + 1e-9, step)
-    return np.column_stack([np.interp(q, u, points_xy[:, 0]), np.interp(q, u, points_xy[:, 1])])
-
-
-def setup_scene(tmp_path, mode="default", gap=(0.05, 0.10), **params):
-    line = centerline()
-    backends, cable, motion, tactile, clock = make_cell(line, mode=mode, **params)
-    z = PLANE.point[2] + (cable.radius if mode == "default" else 0.0)
-    total = float(np.sum(np.linalg.norm(np.diff(line, axis=0), axis=1)))
-    segs = [arc_param(line, 0.0, gap[0]), arc_param(line, gap[1], total)]
-    segs = [np.column_stack([s, np.full(len(s), z)]) for s in segs]
-    work = CableWork(index=0, radius_m=cable.radius)
-    o = ordering_from_segments(segs, mode, normal=PLANE.normal)
-    work.ordering, work.segments, work.endpoints = o, list(o.segments), o.endpoints
-    work.sorted_points = o.sorted_points
-    tasks = endpoint_tasks(work, o)
-    bb = py_trees.blackboard.Client(name="test")
-    bb.register_key("/endpoints", access=Access.WRITE)
-    bb.register_key("/plane", access=Access.WRITE)
-    bb.set("/endpoints", tasks)
-    bb.set("/plane", PLANE)
-    xml = tmp_path / "test_explore.xml"
-    xml.write_text(TEST_TREE)
-    tree = build_tree(xml, backends)
-    tree.setup()
-    return tree, backends, cable, motion, tactile, clock, work, o
 
 
 @pytest.mark.parametrize("mode", ["default", "paper"])
