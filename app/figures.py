@@ -241,11 +241,11 @@ def sample_spline(spline: dict[str, Any], n: int = 400) -> np.ndarray:
 
 
 # -- drawing helpers ------------------------------------------------------
-def _subsample(points: np.ndarray, n: int = MAX_PLOT_POINTS) -> np.ndarray:
-    if len(points) <= n:
-        return points
-    idx = np.linspace(0, len(points) - 1, n).astype(int)
-    return points[idx]
+def _subsample_index(count: int, n: int = MAX_PLOT_POINTS) -> np.ndarray:
+    """Evenly spread indices of at most n of count points (deterministic)."""
+    if count <= n:
+        return np.arange(count)
+    return np.linspace(0, count - 1, n).astype(int)
 
 
 def _ax3d(fig: Figure, pos: int | tuple[int, int, int] = 111, title: str = "") -> Any:
@@ -277,7 +277,12 @@ def _equal_3d(ax: Any, clouds: list[np.ndarray]) -> None:
 
 
 def _scatter(ax: Any, pts: np.ndarray, **kw: Any) -> None:
-    p = _subsample(pts)
+    """A 3-D scatter of at most MAX_PLOT_POINTS points (per-point colours subsampled alike)."""
+    idx = _subsample_index(len(pts))
+    c = kw.get("c")
+    if c is not None and np.ndim(c) >= 1 and len(c) == len(pts):
+        kw["c"] = np.asarray(c)[idx]
+    p = pts[idx]
     ax.scatter(p[:, 0], p[:, 1], p[:, 2], depthshade=False, **kw)
 
 

@@ -98,8 +98,9 @@ def build_record(path: Path, drop: tuple[str, ...] = (), with_result: bool = Tru
     rec.save_image("masks/support", support)
     rec.save_image("masks/cables", cables)
     rec.save_image("masks/cluster_0", cables)
-    plane_pts = np.column_stack([rng.uniform(0.28, 0.56, 3000), rng.uniform(-0.11, 0.11, 3000),
-                                 np.full(3000, PLANE_Z) + rng.normal(0, 5e-4, 3000)])
+    n = 6000  # more than the figures plot (they subsample)
+    plane_pts = np.column_stack([rng.uniform(0.28, 0.56, n), rng.uniform(-0.11, 0.11, n),
+                                 np.full(n, PLANE_Z) + rng.normal(0, 5e-4, n)])
     rec.save_cloud("clouds/support", plane_pts)
     visible = cl[~hidden]
     skeleton = visible + rng.normal(0, 5e-4, visible.shape)
