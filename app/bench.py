@@ -294,6 +294,19 @@ def summarize(rows: Sequence[dict[str, Any]], modes: Sequence[str] = MODES) -> d
     return {"modes": by_mode, "default_over_paper": ratios}
 
 
+def git_dirty() -> bool | None:
+    """Whether tracked files differ from the commit (``None`` outside a git checkout)."""
+    import subprocess
+
+    try:
+        res = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                             cwd=Path(__file__).resolve().parent, capture_output=True, text=True,
+                             timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return bool(res.stdout.strip()) if res.returncode == 0 else None
+
+
 def machine_info() -> dict[str, Any]:
     """The machine a sweep ran on, and the code it ran."""
     from app.records import git_commit
@@ -304,6 +317,7 @@ def machine_info() -> dict[str, Any]:
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
         "git_commit": git_commit(),
+        "git_dirty": git_dirty(),
     }
 
 
@@ -447,7 +461,8 @@ def render_bench_md(doc: dict[str, Any]) -> str:
         f"Date: {doc['date']}; sweep wall time {doc['elapsed_s']:.0f} s  ",
         f"Machine: {m.get('platform')}, {m.get('processor')}, {m.get('cpu_count')} CPU(s), "
         f"Python {m.get('python')}  ",
-        f"Git commit: `{m.get('git_commit')}`", "",
+        f"Git commit: `{m.get('git_commit')}`"
+        + (" (with uncommitted changes to tracked files)" if m.get("git_dirty") else ""), "",
         "## Case studies, both modes, next to the paper", "",
         *case_study_table(doc["rows"]), "",
         "The paper's ICP RMSE (its Table II) is for the occluded situation (ii): CS1 1.74 mm; "

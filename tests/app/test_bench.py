@@ -187,7 +187,8 @@ def test_bench_md_has_the_case_studies_next_to_the_paper(tmp_path: Path) -> None
     assert "| 1.74 |" in cs1 and "| 2.00 |" in cs1  # paper 1.74 mm, ours k=2 -> 2 mm
     cs2 = next(ln for ln in lines if ln.startswith("| cs2_occluded | paper |"))
     assert "| 6.50 / 4.59 |" in cs2 and "| 8.00 / 4.00 |" in cs2  # per cable
-    assert "deadbeef" in md and "2 CPU(s)" in md and "Linux-x" in md
+    assert "deadbeef`" in md and "uncommitted" not in md
+    assert "2 CPU(s)" in md and "Linux-x" in md
     assert "| ICP RMSE [mm] | 8.00 | 4.00 | 7 | 0.50 | lower |" in md
     assert PAPER_ICP_RMSE_M["cs2_occluded"] == (0.0065, 0.00459)
 
@@ -211,6 +212,7 @@ def test_cli_bench_quick_writes_every_field_for_every_scene_and_mode(tmp_path: P
         for f in FIELDS:
             assert r[f] is not None, (r["id"], f)
     assert doc["machine"]["cpu_count"] == os.cpu_count()
+    assert doc["machine"]["git_commit"] and doc["machine"]["git_dirty"] in (True, False)
     assert (tmp_path / "out" / "bench.md").read_text().startswith("# cabletouch bench")
 
 
