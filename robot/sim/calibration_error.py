@@ -20,12 +20,16 @@ def _unit(rng: np.random.Generator) -> np.ndarray:
 
 
 def perturb_transform(
-    T: np.ndarray, translation_m: float, rotation_rad: float, seed: int
+    T: np.ndarray,
+    translation_m: float,
+    rotation_rad: float,
+    seed: int | np.random.Generator,
 ) -> np.ndarray:
     """``T`` composed with an error of exactly ``translation_m`` and ``rotation_rad``.
 
     The error ``E`` (rotation about a random axis, translation along a random
-    direction, both drawn from ``seed``) acts in the child frame: ``T @ E``.
+    direction, both drawn from ``seed``, an int or a Generator) acts in the
+    child frame: ``T @ E``.
     """
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4):
@@ -34,7 +38,10 @@ def perturb_transform(
         raise ValueError(
             f"calibration error must be >= 0, got {translation_m} m and {rotation_rad} rad"
         )
-    rng = np.random.default_rng([seed, 31])
+    if isinstance(seed, np.random.Generator):
+        rng = seed
+    else:
+        rng = np.random.default_rng([int(seed), 31])
     E = np.eye(4)
     E[:3, :3] = Rotation.from_rotvec(rotation_rad * _unit(rng)).as_matrix()
     E[:3, 3] = translation_m * _unit(rng)
@@ -48,7 +55,7 @@ class CalibrationError:
     translation_m: float = 0.001
     rotation_rad: float = float(np.radians(0.3))
 
-    def told(self, true_T: np.ndarray, seed: int) -> np.ndarray:
+    def told(self, true_T: np.ndarray, seed: int | np.random.Generator) -> np.ndarray:
         """The transform the application is told for a true one."""
         return perturb_transform(true_T, self.translation_m, self.rotation_rad, seed)
 

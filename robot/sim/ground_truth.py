@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from robot.sim.renderer import CLASS_CABLE, CLASS_OCCLUDER, Renderer
+from robot.sim.world import World
 
 VISIBLE = ""
 HIDDEN_REASONS = ("occluder", "cable", "outside_view", "glare")
@@ -132,3 +133,11 @@ def compute_ground_truth(renderer: Renderer, world_T_camera: np.ndarray) -> Grou
             )
         )
     return GroundTruth(world.scene.name, cables, world.plane_point, world.plane_normal, T.copy())
+
+
+def ground_truth(world: World, renderer: Renderer, world_T_camera: np.ndarray) -> dict:
+    """The JSON-ready ground truth of ``world`` seen from ``world_T_camera`` (``scene render``'s
+    ``ground_truth.json`` schema)."""
+    if renderer.world is not world:
+        raise ValueError("ground_truth: the renderer was built for another world")
+    return compute_ground_truth(renderer, world_T_camera).to_dict()

@@ -89,7 +89,11 @@ class Renderer:
         self.world = world
         self.width = int(width or cam.width)
         self.height = int(height or cam.height)
-        self.K = np.asarray(cam.K if K is None else K, dtype=float)
+        if K is None:  # the scene's intrinsics, scaled to the requested image size
+            K = cam.K * np.array([[self.width / cam.width], [self.height / cam.height], [1.0]])
+            K[:2, 2] = (cam.K[:2, 2] + 0.5) * [self.width / cam.width, self.height / cam.height]
+            K[:2, 2] -= 0.5
+        self.K = np.asarray(K, dtype=float)
         if self.K.shape != (3, 3):
             raise ValueError(f"K must be 3 x 3, got shape {self.K.shape}")
         self.noise = noise or world.scene.noise

@@ -174,6 +174,7 @@ class CameraSpec(_Strict):
         """3 x 3 colour intrinsics."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    @property
     def world_T_camera(self) -> np.ndarray:
         """The home pose as a 4 x 4 OpenCV optical frame (z forward, y down)."""
         z = np.subtract(self.look_at, self.position).astype(float)

@@ -22,7 +22,7 @@ from scipy.interpolate import CubicSpline, make_interp_spline
 from scipy.spatial import cKDTree
 
 from robot.sim import meshes
-from robot.sim.scene import CableSpec, Scene, SceneError
+from robot.sim.scene import CableSpec, OccluderSpec, Scene, SceneError
 
 SAMPLE_SPACING_M = 0.001
 
@@ -311,7 +311,7 @@ class World:
         for i, occ in enumerate(scene.occluders):
             elevation = occ.elevation
             if elevation is None:
-                elevation = 0.0 if occ.kind == "box" else _rest_height(occ, cables) + 0.001
+                elevation = 0.0 if occ.kind == "box" else rest_height(occ, cables) + 0.001
             pose = _box_pose(
                 world_T_plane,
                 occ.center[0],
@@ -391,8 +391,8 @@ class World:
         return np.vstack(centers), np.concatenate(radii)
 
 
-def _rest_height(occ, cables: list[Cable]) -> float:
-    """Highest cable top (plane w) under a sheet's footprint, 0 if none."""
+def rest_height(occ: OccluderSpec, cables: list[Cable]) -> float:
+    """Highest cable top (plane w) under an occluder's footprint, 0 if none."""
     yaw = np.radians(occ.yaw_deg)
     c, s = np.cos(yaw), np.sin(yaw)
     top = 0.0

@@ -30,7 +30,7 @@ def _known_scene() -> dict:
 def test_hidden_mask_matches_the_known_answer():
     scene = scene_from_dict(_known_scene())
     renderer = Renderer(World.from_scene(scene))
-    T = scene.camera.world_T_camera()
+    T = scene.camera.world_T_camera
     gt = compute_ground_truth(renderer, T)
     cable = gt.cables[0]
     u = renderer.world.to_plane(cable.centerline)[:, 0]
@@ -51,7 +51,7 @@ def test_hidden_mask_matches_the_known_answer():
 def test_lower_part_of_a_self_crossing_is_hidden_by_the_cable():
     scene = load_scene("cs1_clear")
     renderer = Renderer(World.from_scene(scene))
-    gt = compute_ground_truth(renderer, scene.camera.world_T_camera())
+    gt = compute_ground_truth(renderer, scene.camera.world_T_camera)
     crossing = renderer.world.crossings[0]
     hidden = np.nonzero(gt.cables[0].hidden)[0]
     assert 5 <= len(hidden) <= 20  # about the upper cable's width (8 mm) / sin(73 deg)
@@ -61,14 +61,14 @@ def test_lower_part_of_a_self_crossing_is_hidden_by_the_cable():
 
 def test_long_gap_hides_15_cm():
     scene = load_scene("long_gap")
-    gt = compute_ground_truth(Renderer(World.from_scene(scene)), scene.camera.world_T_camera())
+    gt = compute_ground_truth(Renderer(World.from_scene(scene)), scene.camera.world_T_camera)
     assert gt.cables[0].hidden_length == pytest.approx(0.15, abs=0.01)
 
 
 def test_outside_the_view_is_hidden():
     scene = load_scene("cs2_clear")
     renderer = Renderer(World.from_scene(scene))
-    T = scene.camera.world_T_camera()
+    T = scene.camera.world_T_camera
     T[:3, 3] += [0.0, 0.20, -0.15]  # move the camera sideways and closer: part of the view lost
     gt = compute_ground_truth(renderer, T)
     reasons = set(gt.cables[0].hidden_by) | set(gt.cables[1].hidden_by)
@@ -77,7 +77,7 @@ def test_outside_the_view_is_hidden():
 
 def test_json_schema(tmp_path):
     scene = load_scene("cs2_occluded")
-    gt = compute_ground_truth(Renderer(World.from_scene(scene)), scene.camera.world_T_camera())
+    gt = compute_ground_truth(Renderer(World.from_scene(scene)), scene.camera.world_T_camera)
     path = tmp_path / "ground_truth.json"
     gt.write_json(path)
     data = json.loads(path.read_text())

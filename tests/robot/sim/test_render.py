@@ -33,7 +33,7 @@ def _flat_scene(**noise) -> dict:
 def test_every_built_in_scene_renders(name):
     scene = load_scene(name)
     world = World.from_scene(scene)
-    out = Renderer(world).render(scene.camera.world_T_camera())
+    out = Renderer(world).render(scene.camera.world_T_camera)
     assert out.rgb.shape == (720, 1280, 3) and out.rgb.dtype == np.uint8
     assert out.depth_m.shape == (720, 1280) and out.depth_m.dtype == np.float32
     # every cable is seen, and most of its pixels carry a depth reading
@@ -51,7 +51,7 @@ def test_every_built_in_scene_renders(name):
 
 def test_depth_is_the_true_range_along_the_optical_axis(cs1_occluded_renderer):
     r = cs1_occluded_renderer
-    T = r.world.scene.camera.world_T_camera()
+    T = r.world.scene.camera.world_T_camera
     out = r.render(T)
     # centre pixel of the plane slab: compare with the analytic ray-plane intersection
     n, p0 = r.world.plane_normal, r.world.plane_point
@@ -67,7 +67,7 @@ def test_depth_is_the_true_range_along_the_optical_axis(cs1_occluded_renderer):
 def test_depth_noise_matches_the_stereo_model():
     scene = scene_from_dict(_flat_scene(depth_quantize_mm=False, dark_dropout=0.0))
     r = Renderer(World.from_scene(scene))
-    T = scene.camera.world_T_camera()
+    T = scene.camera.world_T_camera
     out = r.render(T)
     z_true = r.cast(r.rays(T))["t_hit"]
     plane = (out.classes == CLASS_PLANE) & (out.depth_m > 0)
@@ -84,7 +84,7 @@ def test_depth_noise_matches_the_stereo_model():
 
 def test_depth_quantised_to_millimetres_by_default():
     scene = scene_from_dict(_flat_scene())
-    out = Renderer(World.from_scene(scene)).render(scene.camera.world_T_camera())
+    out = Renderer(World.from_scene(scene)).render(scene.camera.world_T_camera)
     mm = out.depth_m[out.depth_m > 0] * 1000
     assert np.allclose(mm, np.rint(mm), atol=1e-3)
 
@@ -93,7 +93,7 @@ def test_dropout_at_depth_discontinuities_and_glare():
     scene = load_scene("cs2_occluded")
     world = World.from_scene(scene)
     r = Renderer(world)
-    T = scene.camera.world_T_camera()
+    T = scene.camera.world_T_camera
     out = r.render(T)
     # the 3 cm block's outline is a > 8 mm depth jump: readings drop out there
     block_gid = next(i for i, o in enumerate(r.objects) if o.kind == "occluder" and o.index == 1)
@@ -115,7 +115,7 @@ def test_grazing_angles_drop_out(tilt_deg, dropped):
     data = _flat_scene(depth_quantize_mm=False, dark_dropout=0.0)
     data["plane"]["rpy_deg"] = [tilt_deg, 0, 90]
     scene = scene_from_dict(data)
-    out = Renderer(World.from_scene(scene)).render(scene.camera.world_T_camera())
+    out = Renderer(World.from_scene(scene)).render(scene.camera.world_T_camera)
     centre = out.depth_m[350:370, 635:655]  # the optical axis meets the plane centre
     assert np.all(out.classes[350:370, 635:655] == CLASS_PLANE)
     assert np.all(centre == 0) if dropped else np.all(centre > 0)
@@ -124,7 +124,7 @@ def test_grazing_angles_drop_out(tilt_deg, dropped):
 def test_render_is_deterministic_per_seed():
     scene = load_scene("cs1_clear")
     world = World.from_scene(scene)
-    T = scene.camera.world_T_camera()
+    T = scene.camera.world_T_camera
     a = Renderer(world).render(T)
     b = Renderer(world).render(T)
     assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth_m, b.depth_m)
@@ -146,7 +146,7 @@ def test_background_and_bad_pose():
         height=180,
         K=np.array([[227.5, 0, 161.25], [0, 227.5, 90.0], [0, 0, 1]]),
     )
-    out = r.render(scene.camera.world_T_camera())
+    out = r.render(scene.camera.world_T_camera)
     assert out.rgb.shape == (180, 320, 3)
     assert (out.classes == CLASS_BACKGROUND).any()  # the table around the plane
     with pytest.raises(ValueError, match="world_T_camera"):

@@ -30,7 +30,7 @@ def test_built_in_scene_validates_and_cables_fit_the_image(name):
     scene = load_scene(name)
     world = World.from_scene(scene)
     cam = scene.camera
-    T = cam.world_T_camera()
+    T = cam.world_T_camera
     for cable in world.cables:
         assert 0.25 <= cable.length <= 0.45, f"{name}/{cable.name}: {cable.length:.3f} m"
         spacing = np.linalg.norm(np.diff(cable.centerline, axis=0), axis=1)
@@ -125,7 +125,7 @@ def test_unknown_scene_lists_the_built_ins():
 
 def test_camera_pose_looks_down_with_image_up_along_x():
     scene = load_scene("cs2_clear")
-    T = scene.camera.world_T_camera()
+    T = scene.camera.world_T_camera
     assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3))
     assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
     assert np.allclose(T[:3, 2], [0, 0, -1])  # optical axis down

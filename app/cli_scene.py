@@ -1,0 +1,142 @@
+"""``cabletouch scene``: list the built-in scenes, render one, draw a random one.
+
+``scene render NAME|FILE --out DIR`` writes, from the scene's camera home pose:
+``rgb.png``; ``depth.png`` (uint16 millimetres, 0 = no reading);
+``classes.png`` (uint8: 0 background, 1 plane, 2 cable, 3 occluder);
+``instances.png`` (uint8: cable index + 1, 0 elsewhere); ``intrinsics.json``
+(fx, fy, cx, cy, width, height); ``camera_pose.json`` (world_T_camera, 4 x 4)
+and ``ground_truth.json`` (per cable: centerline, radius, endpoints, hidden,
+hidden_by). ``--preview`` adds colourised ``depth_preview.png`` and
+``classes_preview.png`` for people.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from robot.sim.ground_truth import compute_ground_truth
+from robot.sim.renderer import Render, Renderer
+from robot.sim.scene import SceneError, list_scenes, load_scene, random_scene, save_scene
+from robot.sim.world import World
+
+CLASS_COLOURS = np.array([[60, 60, 60], [196, 178, 150], [230, 40, 40], [60, 120, 220]], np.uint8)
+
+
+def _fail(message: str, status: int) -> int:
+    print(f"cabletouch scene: {message}", file=sys.stderr)
+    return status
+
+
+def _list(args: argparse.Namespace) -> int:
+    for name in list_scenes():
+        print(f"{name:14s} {load_scene(name).description}")
+    return 0
+
+
+def depth_preview(depth_m: np.ndarray) -> np.ndarray:
+    """A colour-mapped BGR image of a depth map (no reading in black)."""
+    valid = depth_m > 0
+    if not valid.any():
+        return np.zeros((*depth_m.shape, 3), np.uint8)
+    lo, hi = np.percentile(depth_m[valid], [1, 99])
+    scaled = np.clip((depth_m - lo) / max(hi - lo, 1e-6), 0, 1)
+    img = cv2.applyColorMap((255 * (1 - scaled)).astype(np.uint8), cv2.COLORMAP_TURBO)
+    img[~valid] = 0
+    return img
+
+
+def classes_preview(classes: np.ndarray) -> np.ndarray:
+    """A BGR image of the class map (background grey, plane beige, cable red, occluder blue)."""
+    return CLASS_COLOURS[classes][..., ::-1]
+
+
+def write_render(out: Render, renderer: Renderer, out_dir: Path, preview: bool) -> None:
+    """Write a render and its ground truth in the ``scene render`` layout."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(out_dir / "rgb.png"), out.rgb[..., ::-1])
+    depth_mm = np.clip(np.rint(out.depth_m * 1000.0), 0, 65535).astype(np.uint16)
+    cv2.imwrite(str(out_dir / "depth.png"), depth_mm)
+    cv2.imwrite(str(out_dir / "classes.png"), out.classes.astype(np.uint8))
+    cv2.imwrite(str(out_dir / "instances.png"), np.minimum(out.instances, 255).astype(np.uint8))
+    K = out.K
+    intrinsics = {
+        "fx": K[0, 0],
+        "fy": K[1, 1],
+        "cx": K[0, 2],
+        "cy": K[1, 2],
+        "width": renderer.width,
+        "height": renderer.height,
+    }
+    (out_dir / "intrinsics.json").write_text(json.dumps(intrinsics, indent=1))
+    (out_dir / "camera_pose.json").write_text(json.dumps(out.world_T_camera.tolist()))
+    compute_ground_truth(renderer, out.world_T_camera).write_json(out_dir / "ground_truth.json")
+    if preview:
+        cv2.imwrite(str(out_dir / "depth_preview.png"), depth_preview(out.depth_m))
+        cv2.imwrite(str(out_dir / "classes_preview.png"), classes_preview(out.classes))
+
+
+def _render(args: argparse.Namespace) -> int:
+    try:
+        scene = load_scene(args.scene)
+        world = World.from_scene(scene)
+    except SceneError as err:
+        return _fail(str(err), 2)
+    renderer = Renderer(world, seed=args.seed)
+    out = renderer.render(scene.camera.world_T_camera)
+    try:
+        write_render(out, renderer, Path(args.out), args.preview)
+    except OSError as err:
+        return _fail(f"cannot write to --out {args.out}: {err.strerror}", 1)
+    print(f"{scene.name}: wrote {args.out}")
+    return 0
+
+
+def _random(args: argparse.Namespace) -> int:
+    if args.seed < 0:
+        return _fail(f"--seed must be >= 0, got {args.seed}", 2)
+    scene = random_scene(args.seed)
+    try:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        save_scene(scene, args.out)
+    except OSError as err:
+        return _fail(f"cannot write --out {args.out}: {err.strerror}", 1)
+    print(
+        f"{scene.name}: {len(scene.cables)} cables, {len(scene.occluders)} occluders -> {args.out}"
+    )
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``scene list | render | random``."""
+    p = subparsers.add_parser("scene", help="simulated scenes: list, render, random")
+    sub = p.add_subparsers(dest="scene_cmd", required=True)
+    ls = sub.add_parser("list", help="the built-in scenes")
+    ls.set_defaults(func=_list)
+    rd = sub.add_parser("render", help="render a scene from its camera home pose")
+    rd.add_argument("scene", help="built-in scene name or scene YAML file")
+    rd.add_argument("--out", required=True, help="output folder")
+    rd.add_argument("--seed", type=int, default=None, help="noise seed (default: the scene's)")
+    rd.add_argument("--preview", action="store_true", help="also write colourised previews")
+    rd.set_defaults(func=_render)
+    rn = sub.add_parser("random", help="write a seeded random scene file")
+    rn.add_argument("--seed", type=int, required=True)
+    rn.add_argument("--out", required=True, help="scene YAML to write")
+    rn.set_defaults(func=_random)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``scene`` subcommands on their own: ``python -m app.cli_scene render cs1_clear ...``."""
+    parser = argparse.ArgumentParser(prog="cabletouch")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["scene", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
