@@ -22,7 +22,8 @@ def test_tactile_stall_is_retried_then_the_endpoint_is_abandoned_and_the_run_goe
     ends = _ends(backends)
     abandoned = [e for e, r in ends.items() if r.startswith("abandoned: sensor unavailable")]
     assert len(abandoned) == 1, ends
-    failures = [f for f in backends.recorder.kinds("failure") if "sensor unavailable" in f["reason"]]
+    failures = [f for f in backends.recorder.kinds("failure")
+                if "sensor unavailable" in f["reason"]]
     assert len(failures) == 3  # one try and two retries (touch_retries = 2)
     assert any("abandoned" in r for r in work.reasons)
     # the run continued: the gap was still bridged from its other side or this one
