@@ -212,10 +212,12 @@ def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
             i = parent[i]
         return i
 
-    # 1. prune spurs (a free end and a short length)
+    # 1. prune spurs (a free end and a short length) and short loops on one junction
     for br in branches:
         c0, c1 = br.cluster
-        if (c0 < 0) != (c1 < 0) and _path_length(br.path) < spur_px:
+        length = _path_length(br.path)
+        if ((c0 < 0) != (c1 < 0) and length < spur_px) or (
+                c0 >= 0 and c0 == c1 and length < 2.0 * spur_px):
             br.alive = False
 
     def degrees() -> np.ndarray:

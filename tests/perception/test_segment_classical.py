@@ -1,0 +1,68 @@
+"""Classical segmentation and colour clustering on synthetic RGB-D scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synth_scenes import curve_px, make_scene
+
+from perception.clustering import cluster_cables
+from perception.deprojection import InvalidDepthError
+from perception.metrics import mask_iou
+from perception.segmentation import available_backends, segment
+
+
+@pytest.fixture(scope="module")
+def two_cables():
+    return make_scene([curve_px("wave"), curve_px("wave_low")], [(25, 25, 28), (30, 70, 170)],
+                      seed=4)
+
+
+def test_classical_finds_black_and_blue_cables_and_the_support(two_cables):
+    sc = two_cables
+    res = segment(sc.rgb, sc.depth_m, sc.K)
+    assert mask_iou(res.cable_mask, sc.cable_mask) >= 0.9
+    support_truth = ~sc.cable_mask
+    assert mask_iou(res.support_mask, support_truth) >= 0.97
+    assert set(available_backends()) >= {"classical", "foundation"}
+
+
+def test_black_cable_with_depth_dropouts_is_found_by_colour():
+    sc = make_scene([curve_px("wave")], [(20, 20, 22)], dropout_on_dark=True, seed=5)
+    assert (sc.depth_m[sc.cable_mask] == 0).mean() > 0.4
+    res = segment(sc.rgb, sc.depth_m, sc.K)
+    assert mask_iou(res.cable_mask, sc.cable_mask) >= 0.9
+
+
+def test_cable_of_plane_colour_is_found_by_height():
+    sc = make_scene([curve_px("wave")], [(196, 178, 150)], seed=6)
+    res = segment(sc.rgb, sc.depth_m, sc.K)
+    assert mask_iou(res.cable_mask, sc.cable_mask) >= 0.8
+
+
+def test_grabcut_refinement_also_works(two_cables):
+    sc = two_cables
+    res = segment(sc.rgb, sc.depth_m, sc.K, refine="grabcut")
+    assert mask_iou(res.cable_mask, sc.cable_mask) >= 0.85
+
+
+def test_bad_inputs_are_named(two_cables):
+    sc = two_cables
+    with pytest.raises(InvalidDepthError, match="entirely invalid"):
+        segment(sc.rgb, np.zeros_like(sc.depth_m), sc.K)
+    with pytest.raises(ValueError, match=r"\(720, 1280, 3\).*\(720, 1279\)"):
+        segment(sc.rgb, sc.depth_m[:, :-1], sc.K)
+    with pytest.raises(ValueError, match="unknown segmentation backend 'magic'"):
+        segment(sc.rgb, sc.depth_m, sc.K, backend="magic")
+
+
+def test_hdbscan_gives_one_cluster_per_cable_colour(two_cables):
+    sc = two_cables
+    clusters = cluster_cables(sc.rgb, sc.cable_mask)
+    assert len(clusters) == 2
+    for truth in sc.cable_masks:
+        best = max(mask_iou(m, truth, 0) for m in clusters.masks)
+        assert best > 0.95
+    one = cluster_cables(sc.rgb, sc.cable_masks[0])
+    assert len(one) == 1
+    assert len(cluster_cables(sc.rgb, np.zeros_like(sc.cable_mask))) == 0

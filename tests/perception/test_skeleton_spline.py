@@ -1,0 +1,109 @@
+"""Skeleton tracing through crossings (mBEST style) and B-spline fitting."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from perception.skeleton import radius_px, skeletonize
+from perception.skeleton_graph import trace_skeleton
+from perception.spline import estimate_noise, fit_bspline
+
+
+def _hermite(p0, d0, p1, d1, n, scale):
+    t = np.linspace(0, 1, n)[:, None]
+    return ((2 * t**3 - 3 * t**2 + 1) * p0 + (t**3 - 2 * t**2 + t) * d0 * scale
+            + (-2 * t**3 + 3 * t**2) * p1 + (t**3 - t**2) * d1 * scale)
+
+
+def self_crossing_curve(angle_deg: float) -> np.ndarray:
+    """Pixel curve entering a crossing at (640, 360), looping, and leaving it at
+    ``angle_deg`` to where it came in."""
+    a = np.deg2rad(angle_deg)
+    c = np.array([640.0, 360.0])
+    d1 = np.array([np.cos(-a / 2), np.sin(-a / 2)])
+    d2 = np.array([np.cos(a / 2), np.sin(a / 2)])
+    seg1 = np.linspace(c - 400 * d1, c + 250 * d1, 400)
+    loop = _hermite(seg1[-1], d1, c + 250 * d2, -d2, 300, 600)
+    seg2 = np.linspace(c + 250 * d2, c - 400 * d2, 400)
+    return np.vstack([seg1, loop[1:-1], seg2])
+
+
+def draw(curves: list[np.ndarray], width_px: int = 12) -> np.ndarray:
+    img = np.zeros((720, 1280), np.uint8)
+    for c in curves:
+        cv2.polylines(img, [np.round(c * 16).astype(np.int32).reshape(-1, 1, 2)], False, 255,
+                      width_px, lineType=cv2.LINE_AA, shift=4)
+    return img > 127
+
+
+@pytest.mark.parametrize("angle", [90, 45, 25, 15])
+def test_self_crossing_stays_one_chain_with_its_two_true_ends(angle):
+    curve = self_crossing_curve(angle)
+    mask = draw([curve])
+    skel = skeletonize(mask)
+    trace = trace_skeleton(skel, radius_px(mask, skel))
+    assert len(trace.chains) == 1
+    chain = trace.chains[0]
+    ends = chain[[0, -1]]
+    true = curve[[0, -1]]
+    d = min(np.linalg.norm(ends - true, axis=1).max(),
+            np.linalg.norm(ends[::-1] - true, axis=1).max())
+    assert d < 8.0  # px: the skeleton stops about a half-width before the tip
+    err, _ = cKDTree(curve).query(chain)
+    assert err.mean() < 1.0 and err.max() < 3.0
+    assert trace.bridged[0].any() and trace.crossings.shape[0] == 1
+
+
+def test_two_cables_crossing_give_two_chains():
+    t = np.linspace(0, 1, 500)[:, None]
+    a = np.hstack([200 + 800 * t, 360 + 0 * t])
+    b = np.hstack([300 + 600 * t, 100 + 520 * t])
+    mask = draw([a, b])
+    skel = skeletonize(mask)
+    trace = trace_skeleton(skel, radius_px(mask, skel))
+    assert len(trace.chains) == 2
+    for chain in trace.chains:
+        da, _ = cKDTree(a).query(chain)
+        db, _ = cKDTree(b).query(chain)
+        assert min(da.max(), db.max()) < 3.0  # each chain is one of the two lines
+
+
+def test_spurs_are_pruned():
+    t = np.linspace(0, 1, 500)[:, None]
+    a = np.hstack([200 + 800 * t, 360 + 0 * t])
+    spur = np.array([[600.0, 360.0], [606.0, 372.0]])
+    mask = draw([a, spur])
+    skel = skeletonize(mask)
+    trace = trace_skeleton(skel, radius_px(mask, skel))
+    assert len(trace.chains) == 1
+    assert np.abs(trace.chains[0][:, 1] - 360).max() < 2.5
+
+
+def test_empty_skeleton_gives_no_chain():
+    assert trace_skeleton(np.zeros((50, 50), bool)).chains == []
+
+
+def test_bspline_smooths_noise_and_samples_every_millimetre():
+    rng = np.random.default_rng(3)
+    th = np.linspace(0, np.pi, 80)
+    arc = np.column_stack([0.1 * np.cos(th), 0.1 * np.sin(th), np.zeros_like(th)])
+    noisy = arc + rng.normal(0, 0.0008, arc.shape) * [1, 1, 0]
+    assert 0.0005 < estimate_noise(noisy) < 0.0012
+    spl = fit_bspline(noisy)
+    r = np.linalg.norm(spl.samples[:, :2], axis=1)
+    assert np.abs(r - 0.1).mean() < 0.0005  # better than the 0.8 mm point noise
+    steps = np.linalg.norm(np.diff(spl.samples, axis=0), axis=1)
+    assert 0.0008 < steps.mean() < 0.0012
+    assert spl.length_m == pytest.approx(np.pi * 0.1, rel=0.03)
+    assert spl.degree == 3 and spl.coefficients.shape[1] == 3
+    np.testing.assert_allclose(spl.evaluate([0.0])[0], spl.samples[0], atol=1e-12)
+
+
+def test_bspline_degree_drops_for_few_points_and_fails_clearly_for_one():
+    spl = fit_bspline(np.array([[0, 0, 0], [0.1, 0, 0], [0.2, 0.01, 0]]))
+    assert spl.degree == 2
+    with pytest.raises(ValueError, match="at least 2 distinct"):
+        fit_bspline(np.array([[0.0, 0, 0], [0.0, 0, 0]]))
