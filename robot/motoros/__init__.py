@@ -1,0 +1,1 @@
+"""Client of Yaskawa's MotoROS (simple-message protocol over TCP) for the FS100."""
