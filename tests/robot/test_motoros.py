@@ -193,3 +193,45 @@ def test_connect_to_nothing_names_the_address() -> None:
         port = s.getsockname()[1]
     with pytest.raises(MotorosError, match=f"127.0.0.1 \\(ports {port}"):
         MotorosArm("127.0.0.1", port, port, connect_timeout_s=0.2).connect()
+
+
+class _FeedbackSurface:
+    """Tactile stand-in: "touch" once the pad, at the arm's fed-back joints, is below z."""
+
+    def __init__(self, arm: MotorosArm, surface_z: float) -> None:
+        self.arm, self.surface_z = arm, surface_z
+
+    def latest(self):
+        from robot.interfaces import TactileFrame
+
+        depth = max(0.0, self.surface_z - ARM.fk(self.arm.joint_positions(), "pad")[2, 3])
+        m = np.full((6, 2), depth)
+        return TactileFrame(time.monotonic(), m, m)
+
+
+@pytest.mark.parametrize("order", BYTE_ORDERS)
+def test_motion_controller_guarded_move_runs_on_the_motoros_arm(order) -> None:
+    from robot.clock import WallClock
+    from robot.motion import MotionController
+    from robot.safety import SafetyEnvelope
+
+    emu = MotorosEmulator(order, q_start=NOMINAL_Q_HOME, feedback_period_s=0.002).start()
+    arm = MotorosArm("127.0.0.1", emu.motion_port, emu.state_port, byte_order=order)
+    try:
+        arm.connect()
+        z0 = ARM.fk(NOMINAL_Q_HOME, "pad")[2, 3]
+        tactile = _FeedbackSurface(arm, z0 - 0.004)
+        mc = MotionController(arm, ARM, SafetyEnvelope(ARM), WallClock(), tactile)
+        h = mc.guarded_move([0, 0, -1], 0.02, 0.015, lambda f: f.deformation_m.max() > 0)
+        end = time.monotonic() + 5.0
+        while not h.done() and time.monotonic() < end:
+            time.sleep(0.005)
+        r = h.result()
+        assert r.status == MotionStatus.TRIGGERED, r.reason
+        assert Command.STOP_MOTION in emu.commands
+        # stopped by STOP_MOTION a few feedback periods after the pad crossed 4 mm
+        assert 0.004 <= r.extra["trigger_travel_m"] < 0.0045
+        assert 0.004 <= r.extra["travel_m"] < 0.0055
+    finally:
+        arm.close()
+        emu.stop()
