@@ -252,3 +252,19 @@ class SUNTouchEmulator:
                 except Exception as exc:  # a bad source must not kill the emulator
                     self.errors += 1
                     self.last_error = f"{type(exc).__name__}: {exc}"
+
+
+def contact_source(
+    contact_model: object, pad_pose_source: Callable[[], np.ndarray], seed: int = 0
+) -> Callable[[], np.ndarray]:
+    """A map source serving the contact model's noisy volts at the current pad pose.
+
+    ``contact_model`` is a :class:`robot.sim.contact.ContactModel` (anything with
+    ``deformation(world_T_pad)`` and ``volts(deformation, rng)``).
+    """
+    rng = np.random.default_rng([seed, 11])
+
+    def source() -> np.ndarray:
+        return contact_model.volts(contact_model.deformation(pad_pose_source()), rng)
+
+    return source

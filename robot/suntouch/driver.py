@@ -221,6 +221,8 @@ class SUNTouchDriver:
 
     def compute_bias(self, timeout_s: float = 1.0) -> None:
         """Estimate a new bias and wait for it (~0.11 s at 1 kHz); TimeoutError if it stalls."""
+        if self._thread is None:
+            raise RuntimeError(f"SUNTouch {self.port} not connected: call connect() first")
         self.request_bias()
         with self._bias_cv:
             target = self._bias_requested

@@ -184,4 +184,6 @@ def test_missing_port_is_named_and_bad_arguments_are_refused():
         SUNTouchDriver("/dev/x", gain_m_per_v=[1.0, 2.0])
     drv = SUNTouchDriver("/dev/x")
     assert "not connected" in drv.latest().reason
+    with pytest.raises(RuntimeError, match="not connected"):
+        drv.compute_bias()
     drv.close()  # closing an unopened driver is harmless
