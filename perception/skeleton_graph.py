@@ -27,7 +27,9 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 class SkeletonTrace:
     """Chains of one skeleton, each ordered end to end, in pixel ``(u, v)``.
 
-    ``bridged[i]`` flags the samples of chain i interpolated across a crossing.
+    ``bridged[i]`` flags the samples of chain i that are not skeleton pixels:
+    interpolated across a crossing, or extended from a free end of the
+    skeleton to the cable's tip (about a half-width, more through a fork).
     """
 
     chains: list[np.ndarray]  # each (N, 2) float (u, v)
@@ -229,10 +231,18 @@ def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
                         deg[find(c)] += 1
         return deg
 
-    # 2. a junction left with one branch (e.g. the fork at a blunt cable tip) is an end
+    # 2. a junction left with one branch (e.g. the fork at a blunt cable tip) is an end;
+    #    the branch is later extended through it to the tip
     deg = degrees()
-    for br in branches:
-        br.cluster = [c if c < 0 or deg[find(c)] != 1 else -1 for c in br.cluster]
+    centroids = ndimage.center_of_mass(region, region_labels, range(1, n_regions + 1)) \
+        if n_regions else []
+    tip_through: dict[tuple[int, int], np.ndarray] = {}
+    for bi, br in enumerate(branches):
+        for e in (0, 1):
+            c = br.cluster[e]
+            if c >= 0 and deg[find(c)] == 1 and br.alive:
+                tip_through[(bi, e)] = np.asarray(centroids[c], dtype=float)
+                br.cluster[e] = -1
     # 3. two Y-junctions joined by a short branch are one X-crossing (mBEST)
     deg = degrees()
     for br in branches:
@@ -280,8 +290,22 @@ def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
     visited = [not br.alive for br in branches]
     chains, bridged = [], []
 
+    def tip(bi: int, e: int) -> np.ndarray:
+        """Samples (row, col) extending free end e of branch bi to the cable's tip: the
+        skeleton stops about a half-width short (or at a fork's junction)."""
+        p_end, d = _end_pose(branches[bi].path, e, dir_px)
+        reach = r
+        if (bi, e) in tip_through:
+            reach += max(0.0, float((tip_through[(bi, e)] - p_end) @ d))
+        n = int(np.floor(reach))
+        if n < 1 or not np.any(d):
+            return np.zeros((0, 2))
+        return p_end + np.outer(np.arange(1, n + 1), d)
+
     def walk(bi: int, entry: int) -> None:
-        pts, flags = [], []
+        head = tip(bi, entry)[::-1]
+        pts = [head[:, ::-1]] if head.size else []
+        flags = [np.ones(head.shape[0], dtype=bool)] if head.size else []
         while True:
             visited[bi] = True
             path = branches[bi].path.astype(float)
@@ -291,6 +315,11 @@ def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
             exit_end = 1 - entry
             nxt = partner.get((bi, exit_end))
             if nxt is None or visited[nxt[0]]:
+                if nxt is None:
+                    tail = tip(bi, exit_end)
+                    if tail.size:
+                        pts.append(tail[:, ::-1])
+                        flags.append(np.ones(tail.shape[0], dtype=bool))
                 break
             pa, da = poses[(bi, exit_end)]
             pb, db = poses[nxt]

@@ -51,8 +51,8 @@ def test_self_crossing_stays_one_chain_with_its_two_true_ends(angle):
     true = curve[[0, -1]]
     d = min(np.linalg.norm(ends - true, axis=1).max(),
             np.linalg.norm(ends[::-1] - true, axis=1).max())
-    assert d < 8.0  # px: the skeleton stops about a half-width before the tip
-    err, _ = cKDTree(curve).query(chain)
+    assert d < 10.0  # px; the drawn line's round caps reach a half-width (6 px) beyond
+    err, _ = cKDTree(curve).query(chain[~trace.bridged[0]])  # skeleton samples
     assert err.mean() < 1.0 and err.max() < 3.0
     assert trace.bridged[0].any() and trace.crossings.shape[0] == 1
 
@@ -65,7 +65,8 @@ def test_two_cables_crossing_give_two_chains():
     skel = skeletonize(mask)
     trace = trace_skeleton(skel, radius_px(mask, skel))
     assert len(trace.chains) == 2
-    for chain in trace.chains:
+    for chain, bridged in zip(trace.chains, trace.bridged, strict=True):
+        chain = chain[~bridged]
         da, _ = cKDTree(a).query(chain)
         db, _ = cKDTree(b).query(chain)
         assert min(da.max(), db.max()) < 3.0  # each chain is one of the two lines

@@ -1,0 +1,132 @@
+"""Acceptance of the visual pipeline on renders of the simulated cell (issue 4).
+
+Clear scenes, default mode: symmetric mean centreline error ≤ 1.5 mm,
+completeness ≥ 98 %, right number of cables, each one curve with its ends;
+classical segmentation IoU ≥ 0.85 (cables) and ≥ 0.95 (support), 2 px
+tolerance. Occluded scenes: an endpoint within 10 mm of each place where a
+cable disappears under an occluder (or glare), unless vision reconstructed
+the part anyway. Paper mode runs on all of them.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from perception.metrics import evaluate_reconstruction, hidden_boundaries, mask_iou
+from perception.pipeline import PipelineResult, VisualParams, run_visual_pipeline
+
+sim = pytest.importorskip("robot.sim.renderer")
+from robot.sim.ground_truth import compute_ground_truth  # noqa: E402
+from robot.sim.renderer import CLASS_CABLE, CLASS_PLANE, Renderer  # noqa: E402
+from robot.sim.scene import load_scene  # noqa: E402
+from robot.sim.world import World  # noqa: E402
+
+SCENES = ("cs1_clear", "cs2_clear", "cs1_occluded", "cs2_occluded")
+
+
+@cache
+def rendered(name: str):
+    scene = load_scene(name)
+    world = World.from_scene(scene)
+    renderer = Renderer(world)
+    pose = scene.camera.world_T_camera
+    pose = pose() if callable(pose) else pose
+    frame = renderer.render(pose)
+    truth = compute_ground_truth(renderer, pose)
+    return frame, truth
+
+
+@cache
+def perceived(name: str, mode: str) -> PipelineResult:
+    frame, _ = rendered(name)
+    return run_visual_pipeline(frame.rgb, frame.depth_m, frame.K, frame.world_T_camera,
+                               VisualParams(mode=mode))
+
+
+def _metrics(name: str, mode: str) -> dict:
+    _, truth = rendered(name)
+    res = perceived(name, mode)
+    return evaluate_reconstruction([c.spline.samples for c in res.cables],
+                                   [c.centerline for c in truth.cables],
+                                   [c.hidden for c in truth.cables],
+                                   [c.endpoints for c in truth.cables])
+
+
+@pytest.mark.parametrize("name", ["cs1_clear", "cs2_clear"])
+def test_default_mode_on_clear_scenes_meets_the_figures(name):
+    m = _metrics(name, "default")
+    _, truth = rendered(name)
+    assert m["cable_count"] == len(truth.cables)
+    assert m["topology_ok"], m["per_cable"]
+    assert m["centerline_mean_m"] <= 0.0015
+    assert m["completeness"] >= 0.98
+    for c in m["per_cable"]:
+        assert max(c["end_errors_m"]) <= 0.010
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_classical_segmentation_iou(name):
+    frame, _ = rendered(name)
+    seg = perceived(name, "default").segmentation
+    assert mask_iou(seg.cable_mask, frame.classes == CLASS_CABLE) >= 0.85
+    assert mask_iou(seg.support_mask, frame.classes == CLASS_PLANE) >= 0.95
+
+
+def _hidden_runs(hidden_by: list[str]) -> list[tuple[int, int]]:
+    """(first, last) sample index of each run hidden by an occluder or glare."""
+    h = np.array([r in ("occluder", "glare") for r in hidden_by])
+    runs, i = [], 0
+    while i < len(h):
+        if h[i]:
+            j = i
+            while j + 1 < len(h) and h[j + 1]:
+                j += 1
+            runs.append((i, j))
+            i = j + 1
+        else:
+            i += 1
+    return runs
+
+
+@pytest.mark.parametrize("name", ["cs1_occluded", "cs2_occluded"])
+def test_occluded_scenes_report_an_endpoint_on_each_side_of_each_hidden_part(name):
+    _, truth = rendered(name)
+    res = perceived(name, "default")
+    ends = np.vstack([cr.ordering.endpoints for cr in res.cluster_results])
+    recon = np.vstack([c.spline.samples for c in res.cables])
+    n_checked = 0
+    for cable in truth.cables:
+        for first, last in _hidden_runs(cable.hidden_by):
+            part = cable.centerline[first:last + 1]
+            seen = np.linalg.norm(part[:, None] - recon[None, ::5], axis=2).min(axis=1)
+            if np.mean(seen < 0.003) > 0.9:
+                continue  # vision reconstructed it anyway (e.g. through glare)
+            sides = [cable.centerline[i] for i in (first - 1, last + 1)
+                     if 0 <= i < len(cable.centerline)]
+            for p in sides:
+                assert np.linalg.norm(ends - p, axis=1).min() <= 0.010, (cable.name, first, last)
+                n_checked += 1
+    assert n_checked >= 2
+    # the gaps are reported as gaps: a hidden part splits a cable into linked segments
+    assert sum(c.gaps for c in res.cables) >= 1
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_paper_mode_runs_and_finds_every_cable(name):
+    _, truth = rendered(name)
+    res = perceived(name, "paper")
+    assert res.found
+    ends = np.vstack([cr.ordering.endpoints for cr in res.cluster_results])
+    for cable in truth.cables:  # each cable's true ends are among the paper's endpoints
+        for e in cable.endpoints:
+            assert np.linalg.norm(ends[:, :2] - e[:2], axis=1).min() < 0.02
+
+
+def test_hidden_boundaries_of_ground_truth_are_where_runs_change():
+    _, truth = rendered("cs2_occluded")
+    cable = truth.cables[0]
+    b = hidden_boundaries(cable.centerline, cable.hidden)
+    assert b.shape[0] >= 2
