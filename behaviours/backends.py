@@ -157,3 +157,14 @@ class Backends:
     prompt: str = "shelf and cables"
     pad_frame: str = "pad"
     camera_frame: str = "camera"
+
+    @classmethod
+    def offline(cls, params: ExplorationParams | None = None) -> Backends:
+        """Backends without devices: enough to build a tree to render or inspect it.
+
+        Ticking such a tree fails in the first leaf that needs a device.
+        """
+        from robot.clock import VirtualClock
+
+        return cls(camera=None, motion=None, tactile=None, clock=VirtualClock(),  # type: ignore[arg-type]
+                   params=params or ExplorationParams())

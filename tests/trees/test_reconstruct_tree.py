@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import py_trees
 import pytest
-from fakecell import make_cell
+from fakecell import make_cell, polyline_distance
 from py_trees.common import Status
 from synthetic import SyntheticCamera
 
@@ -52,3 +52,22 @@ def test_reconstruct_cables_tree_rebuilds_the_occluded_cable(mode):
         assert m["centerline_mean_m"] <= 2e-3
     assert cables[0]["length_m"] == pytest.approx(
         np.sum(np.linalg.norm(np.diff(cable.line, axis=0), axis=1)), rel=0.1)
+
+
+def test_inspect_and_trace_hovers_along_the_reconstructed_cable():
+    backends, cable, motion, clock = cell("default")
+    tree = build_tree("inspect_and_trace", backends)
+    tree.setup()
+    assert run_tree(tree, clock, 0.01, max_ticks=50000) == Status.SUCCESS
+    hover = next(n for n in tree.root.iterate() if n.name.endswith("HoverAlong"))
+    assert hover.visited >= 8 and not hover.skipped
+    # the last waypoints are the hover pass: at the hover height, over the true cable
+    n = hover.visited
+    way = [T for _kind, T in motion.calls[-n:]]
+    for T in way:
+        assert T[2, 3] == pytest.approx(cable.plane_z + backends.params.hover_height_m, abs=1e-6)
+        assert polyline_distance(T[None, :2, 3], cable.line) < 3e-3
+    ends = np.array([way[0][:2, 3], way[-1][:2, 3]])
+    true_ends = cable.line[[0, -1], :2]
+    assert min(np.linalg.norm(ends - true_ends, axis=1).max(),
+               np.linalg.norm(ends[::-1] - true_ends, axis=1).max()) < 5e-3  # end to end
