@@ -56,7 +56,24 @@ def classes_preview(classes: np.ndarray) -> np.ndarray:
     return CLASS_COLOURS[classes][..., ::-1]
 
 
-def write_render(out: Render, renderer: Renderer, out_dir: Path, preview: bool) -> None:
+def _small(bgr: np.ndarray, width: int | None, nearest: bool) -> np.ndarray:
+    if not width or width >= bgr.shape[1]:
+        return bgr
+    size = (width, round(bgr.shape[0] * width / bgr.shape[1]))
+    return cv2.resize(bgr, size, interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
+
+
+def _save_preview(path: Path, bgr: np.ndarray) -> None:
+    """A small palette PNG (128 colours) for documentation."""
+    from PIL import Image
+
+    img = Image.fromarray(np.ascontiguousarray(bgr[..., ::-1]))
+    img.quantize(colors=128, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
+
+
+def write_render(
+    out: Render, renderer: Renderer, out_dir: Path, preview: bool, preview_width: int | None = None
+) -> None:
     """Write a render and its ground truth in the ``scene render`` layout."""
     out_dir.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(out_dir / "rgb.png"), out.rgb[..., ::-1])
@@ -77,8 +94,12 @@ def write_render(out: Render, renderer: Renderer, out_dir: Path, preview: bool) 
     (out_dir / "camera_pose.json").write_text(json.dumps(out.world_T_camera.tolist()))
     compute_ground_truth(renderer, out.world_T_camera).write_json(out_dir / "ground_truth.json")
     if preview:
-        cv2.imwrite(str(out_dir / "depth_preview.png"), depth_preview(out.depth_m))
-        cv2.imwrite(str(out_dir / "classes_preview.png"), classes_preview(out.classes))
+        w = preview_width
+        _save_preview(out_dir / "rgb_preview.png", _small(out.rgb[..., ::-1], w, False))
+        _save_preview(out_dir / "depth_preview.png", _small(depth_preview(out.depth_m), w, True))
+        _save_preview(
+            out_dir / "classes_preview.png", _small(classes_preview(out.classes), w, True)
+        )
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -90,7 +111,7 @@ def _render(args: argparse.Namespace) -> int:
     renderer = Renderer(world, seed=args.seed)
     out = renderer.render(scene.camera.world_T_camera)
     try:
-        write_render(out, renderer, Path(args.out), args.preview)
+        write_render(out, renderer, Path(args.out), args.preview, args.preview_width)
     except OSError as err:
         return _fail(f"cannot write to --out {args.out}: {err.strerror}", 1)
     print(f"{scene.name}: wrote {args.out}")
@@ -123,6 +144,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rd.add_argument("--out", required=True, help="output folder")
     rd.add_argument("--seed", type=int, default=None, help="noise seed (default: the scene's)")
     rd.add_argument("--preview", action="store_true", help="also write colourised previews")
+    rd.add_argument("--preview-width", type=int, default=None, help="downscale previews (px)")
     rd.set_defaults(func=_render)
     rn = sub.add_parser("random", help="write a seeded random scene file")
     rn.add_argument("--seed", type=int, required=True)

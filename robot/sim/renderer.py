@@ -137,10 +137,8 @@ class Renderer:
         u, v = np.meshgrid(
             np.arange(self.width, dtype=np.float32), np.arange(self.height, dtype=np.float32)
         )
-        self._dirs_cam = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1).astype(
-            np.float32
-        )
-        self._dir_norm = np.linalg.norm(self._dirs_cam, axis=-1).astype(np.float32)
+        dirs_cam = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1).astype(np.float32)
+        self._dir_norm = np.linalg.norm(dirs_cam, axis=-1).astype(np.float32)
         table_rng = np.random.default_rng([self.seed, 11])
         n = self.width * self.height
         self._colour_table = table_rng.standard_normal(6 * n, dtype=np.float32)
@@ -159,19 +157,26 @@ class Renderer:
         self._texture = (1.0 + plane.texture_amplitude * field).astype(np.float32)
 
     # --- casting ------------------------------------------------------------------------
-    def rays(self, world_T_camera: np.ndarray) -> np.ndarray:
-        """(H, W, 6) float32 rays (origin, direction with unit camera z) for a pose."""
-        T = np.asarray(world_T_camera, dtype=np.float32)
+    def _ray_tensor(self, world_T_camera: np.ndarray) -> o3d.core.Tensor:
+        T = np.asarray(world_T_camera, dtype=float)
         if T.shape != (4, 4):
             raise ValueError(f"world_T_camera must be 4 x 4, got shape {T.shape}")
-        rays = np.empty((self.height, self.width, 6), np.float32)
-        rays[..., :3] = T[:3, 3]
-        rays.reshape(-1, 6)[:, 3:] = self._dirs_cam.reshape(-1, 3) @ T[:3, :3].T
-        return rays
+        # open3d puts pixel centres at u + 0.5; shift cx, cy so they sit at integer u, v
+        K = self.K.copy()
+        K[:2, 2] += 0.5
+        return o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+            o3d.core.Tensor(K), o3d.core.Tensor(np.linalg.inv(T)), self.width, self.height
+        )
 
-    def cast(self, rays: np.ndarray) -> dict[str, np.ndarray]:
+    def rays(self, world_T_camera: np.ndarray) -> np.ndarray:
+        """(H, W, 6) float32 rays (origin, direction with unit camera z) for a pose."""
+        return self._ray_tensor(world_T_camera).numpy().copy()
+
+    def cast(self, rays: np.ndarray | o3d.core.Tensor) -> dict[str, np.ndarray]:
         """Cast rays (..., 6): t_hit, geometry_ids, primitive_ids, primitive_uvs, normals."""
-        out = self.scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays, np.float32)))
+        if not isinstance(rays, o3d.core.Tensor):
+            rays = o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays, np.float32))
+        out = self.scene.cast_rays(rays)
         return {k: v.numpy() for k, v in out.items()}
 
     def kind_of(self, geometry_ids: np.ndarray) -> np.ndarray:
@@ -192,8 +197,9 @@ class Renderer:
         if rng is None:
             rng = np.random.default_rng([self.seed, self._frames])
         self._frames += 1
-        rays = self.rays(world_T_camera)
-        hit = self.cast(rays)
+        ray_tensor = self._ray_tensor(world_T_camera)
+        rays = ray_tensor.numpy()
+        hit = self.cast(ray_tensor)
         gid = np.minimum(hit["geometry_ids"], len(self.objects)).astype(np.intp)
         z = hit["t_hit"]
         valid = np.isfinite(z)
@@ -228,11 +234,14 @@ class Renderer:
             w0 = 1.0 - uv[:, 0] - uv[:, 1]
             n = w0[:, None] * corner[:, 0] + uv[:, :1] * corner[:, 1] + uv[:, 1:] * corner[:, 2]
             n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-            normals = normals.copy()
+            if not normals.flags.writeable:
+                normals = normals.copy()
             normals[cable] = n
+        if not normals.flags.writeable:
+            normals = normals.copy()
         n_dot_d = np.einsum("hwc,hwc->hw", normals, dirs)
-        sign = np.where(n_dot_d > 0, np.float32(-1.0), np.float32(1.0))
-        return normals * sign[..., None], np.abs(n_dot_d)
+        np.negative(normals, out=normals, where=(n_dot_d > 0)[..., None])
+        return normals, np.abs(n_dot_d, out=n_dot_d)
 
     def _shade(self, gid, classes, normals, points) -> tuple[np.ndarray, np.ndarray]:
         light = np.asarray(self.lighting.direction, np.float32)
@@ -247,13 +256,16 @@ class Renderer:
         t = self.world.world_T_plane[:3, 3].astype(np.float32)
         half = (self.world.plane_size / 2).astype(np.float32)
         uv = (points.reshape(-1, 3) - t) @ R[:, :2]
-        iu = ((uv[:, 0] + half[0]) * np.float32(1 / self._tex_res)).astype(np.intp)
-        iv = ((uv[:, 1] + half[1]) * np.float32(1 / self._tex_res)).astype(np.intp)
-        np.clip(iu, 0, self._texture.shape[0] - 1, out=iu)
-        np.clip(iv, 0, self._texture.shape[1] - 1, out=iv)
-        tex = self._texture[iu, iv].reshape(classes.shape)
-        shade = np.where(classes == CLASS_PLANE, shade * tex, shade)
-        rgb = self._albedo_lut[gid] * shade[..., None]
+        inv_res = np.float32(1 / self._tex_res)
+        rows = ((uv[:, 0] + half[0]) * inv_res).reshape(classes.shape)
+        cols = ((uv[:, 1] + half[1]) * inv_res).reshape(classes.shape)
+        tex = cv2.remap(
+            self._texture, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        np.copyto(tex, np.float32(1.0), where=classes != CLASS_PLANE)
+        shade *= tex
+        rgb = self._albedo_lut[gid]
+        rgb *= shade[..., None]
         glare_w = np.zeros(classes.shape, np.float32)
         cable = classes == CLASS_CABLE
         if self.world.glare and cable.any():
