@@ -82,7 +82,7 @@ def bench_exploration_step(k: SIA5F) -> None:
     arm = SimArm(k, clock, NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES)
     arm.connect()
     limits = MotionLimits(velocity_scaling=0.1)
-    safety = SafetyEnvelope(k, max_velocity_scaling=0.1)
+    safety = SafetyEnvelope(k, velocity_scaling=0.1)
     safety.set_plane([0.42, 0.0, SURFACE_Z], [0.0, 0.0, 1.0])
     mc = MotionController(arm, k, safety, clock, _Surface(arm, clock), limits)
 

@@ -147,6 +147,10 @@ class GuardedMoveHandle:
                         MotionStatus.FAULT,
                         f"sensor unavailable since {frame.since:.3f} s ({frame.reason})",
                     )
+                elif frame is not None and (
+                    overload := self._c.safety.pad_overload(frame.deformation_m)
+                ):
+                    self._begin_stop(t, MotionStatus.FAULT, overload)
                 elif frame is not None and self.predicate(frame):
                     self._extra["trigger_time"] = t
                     self._extra["trigger_frame_time"] = frame.timestamp
@@ -192,8 +196,10 @@ class GuardedMoveHandle:
 class MotionController:
     """Safe motions of one frame of the arm: joint, linear and guarded (see module doc).
 
-    ``limits`` sets the planner (velocity scaling included); the safety envelope
-    refuses a plan whose joint velocities exceed its ``max_velocity_scaling``.
+    ``limits`` sets the planner; by default it plans with the per-joint
+    ``acceleration_limit`` (rad/s²) and ``jerk_limit`` (rad/s³), the control
+    period ``control_period_s`` (s) and the envelope's ``velocity_scaling``. The
+    envelope refuses any plan whose joint velocities exceed its scaling.
     """
 
     def __init__(
@@ -204,12 +210,32 @@ class MotionController:
         clock: Clock,
         tactile: TactileSensor | None = None,
         limits: MotionLimits | None = None,
+        *,
+        acceleration_limit: float | None = None,
+        jerk_limit: float | None = None,
+        control_period_s: float | None = None,
     ) -> None:
         self.arm = arm
         self.kinematics = kinematics
         self.safety = safety
+        if safety.kinematics is None:
+            safety.bind(kinematics)
         self.clock = clock
         self.tactile = tactile
+        if limits is None:
+            defaults = MotionLimits()
+            limits = MotionLimits(
+                acceleration=defaults.acceleration
+                if acceleration_limit is None
+                else (float(acceleration_limit),) * 7,
+                jerk=defaults.jerk if jerk_limit is None else (float(jerk_limit),) * 7,
+                velocity_scaling=safety.velocity_scaling,
+                control_period_s=defaults.control_period_s
+                if control_period_s is None
+                else float(control_period_s),
+            )
+        elif acceleration_limit is not None or jerk_limit is not None or control_period_s:
+            raise ValueError("give either limits or acceleration/jerk/control period, not both")
         self.planner = TrajectoryPlanner(kinematics, limits)
         self.control_period_s = self.planner.dt
 

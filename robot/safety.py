@@ -4,7 +4,7 @@ Limits: a workspace box that the pad and the flange origins must stay in, the
 maximum depth of the pad below the estimated support plane (once
 :meth:`SafetyEnvelope.set_plane` was called), the joint limits shrunk by a
 margin, and the velocity scaling (every joint velocity at most
-``max_velocity_scaling`` times the model's limit; 0.1 on the real cell).
+``velocity_scaling`` times the model's limit; 0.1 on the real cell).
 
 A violation raises :class:`SafetyError` at call time, *before anything moves*;
 its ``limit`` attribute names the limit (``"workspace_box"``,
@@ -31,46 +31,79 @@ class SafetyError(RuntimeError):
 
 
 class SafetyEnvelope:
-    """Workspace box, depth below the plane, joint margin and velocity scaling (SI units)."""
+    """Workspace box, depth below the plane, joint margin, velocity scaling (SI units).
+
+    ``kinematics`` may be left out and bound later with :meth:`bind` (the
+    :class:`robot.motion.MotionController` binds its own). ``joint_lower`` /
+    ``joint_upper`` default to the model's limits. ``max_pad_deformation`` (m),
+    when set, is checked by the guarded move's monitor on every tactile frame.
+    """
 
     def __init__(
         self,
-        kinematics: SIA5F,
-        workspace_lower: Sequence[float] = (0.05, -0.45, 0.0),
-        workspace_upper: Sequence[float] = (0.75, 0.45, 0.90),
-        max_depth_below_plane_m: float = 0.004,
-        joint_margin_rad: float = float(np.radians(2.0)),
-        max_velocity_scaling: float = 1.0,
+        kinematics: SIA5F | None = None,
+        *,
+        workspace_min: Sequence[float] = (0.15, -0.35, 0.0),
+        workspace_max: Sequence[float] = (0.75, 0.35, 0.80),
+        max_depth_below_plane: float = 0.004,
+        joint_lower: Sequence[float] | None = None,
+        joint_upper: Sequence[float] | None = None,
+        joint_margin: float = float(np.radians(2.0)),
+        velocity_scaling: float = 1.0,
+        max_pad_deformation: float | None = None,
         checked_frames: Sequence[str] = ("pad", "flange"),
         depth_frame: str = "pad",
     ) -> None:
-        self.kinematics = kinematics
-        self.workspace_lower = np.asarray(workspace_lower, dtype=float)
-        self.workspace_upper = np.asarray(workspace_upper, dtype=float)
-        if self.workspace_lower.shape != (3,) or self.workspace_upper.shape != (3,):
-            raise ValueError("workspace_lower and workspace_upper must be 3 values (x, y, z) m")
-        if np.any(self.workspace_lower >= self.workspace_upper):
+        self.workspace_min = np.asarray(workspace_min, dtype=float)
+        self.workspace_max = np.asarray(workspace_max, dtype=float)
+        if self.workspace_min.shape != (3,) or self.workspace_max.shape != (3,):
+            raise ValueError("workspace_min and workspace_max must be 3 values (x, y, z) m")
+        if np.any(self.workspace_min >= self.workspace_max):
             raise ValueError(
-                f"workspace_lower {self.workspace_lower} must be below workspace_upper "
-                f"{self.workspace_upper} on every axis"
+                f"workspace_min {self.workspace_min} must be below workspace_max "
+                f"{self.workspace_max} on every axis"
             )
-        if max_depth_below_plane_m < 0:
-            raise ValueError(f"max_depth_below_plane_m must be >= 0, got {max_depth_below_plane_m}")
-        if joint_margin_rad < 0:
-            raise ValueError(f"joint_margin_rad must be >= 0, got {joint_margin_rad}")
-        if not 0 < max_velocity_scaling <= 1:
-            raise ValueError(f"max_velocity_scaling must be in (0, 1], got {max_velocity_scaling}")
-        known = kinematics.frame_names
-        for f in (*checked_frames, depth_frame):
-            if f not in known:
-                raise ValueError(f"safety frame {f!r} is not a frame of the kinematic model")
-        self.max_depth_below_plane_m = float(max_depth_below_plane_m)
-        self.joint_margin_rad = float(joint_margin_rad)
-        self.max_velocity_scaling = float(max_velocity_scaling)
+        if max_depth_below_plane < 0:
+            raise ValueError(f"max_depth_below_plane must be >= 0, got {max_depth_below_plane}")
+        if joint_margin < 0:
+            raise ValueError(f"joint_margin must be >= 0 rad, got {joint_margin}")
+        if not 0 < velocity_scaling <= 1:
+            raise ValueError(f"velocity_scaling must be in (0, 1], got {velocity_scaling}")
+        if max_pad_deformation is not None and max_pad_deformation <= 0:
+            raise ValueError(f"max_pad_deformation must be > 0, got {max_pad_deformation}")
+        self.max_depth_below_plane = float(max_depth_below_plane)
+        self.joint_margin = float(joint_margin)
+        self.velocity_scaling = float(velocity_scaling)
+        self.max_pad_deformation = max_pad_deformation
         self.checked_frames = tuple(checked_frames)
         self.depth_frame = depth_frame
+        self._joint_lower = None if joint_lower is None else np.asarray(joint_lower, float)
+        self._joint_upper = None if joint_upper is None else np.asarray(joint_upper, float)
         self.plane_point: np.ndarray | None = None
         self.plane_normal: np.ndarray | None = None
+        self.kinematics: SIA5F | None = None
+        if kinematics is not None:
+            self.bind(kinematics)
+
+    def bind(self, kinematics: SIA5F) -> None:
+        """Use ``kinematics`` for the poses; checks the frames and joint limits against it."""
+        known = kinematics.frame_names
+        for f in (*self.checked_frames, self.depth_frame):
+            if f not in known:
+                raise ValueError(f"safety frame {f!r} is not a frame of the kinematic model")
+        for name, lim in (("joint_lower", self._joint_lower), ("joint_upper", self._joint_upper)):
+            if lim is not None and lim.shape != kinematics.lower.shape:
+                raise ValueError(
+                    f"{name} must have {len(kinematics.lower)} values, got {lim.shape}"
+                )
+        self.kinematics = kinematics
+        self.joint_lower = kinematics.lower if self._joint_lower is None else self._joint_lower
+        self.joint_upper = kinematics.upper if self._joint_upper is None else self._joint_upper
+
+    def _model(self) -> SIA5F:
+        if self.kinematics is None:
+            raise RuntimeError("SafetyEnvelope has no kinematic model: call bind(kinematics)")
+        return self.kinematics
 
     def set_plane(self, point: Sequence[float], normal: Sequence[float]) -> None:
         """Support plane estimate (world); the normal is oriented to point up (z ≥ 0)."""
@@ -89,10 +122,10 @@ class SafetyEnvelope:
     # -- checks -------------------------------------------------------------------------------
     def check_configuration(self, q: np.ndarray, t: float | None = None) -> None:
         """Raise :class:`SafetyError` if the arm at ``q`` is outside the envelope."""
-        k = self.kinematics
+        k = self._model()
         q = k.check_q(q)
         at = "" if t is None else f" at t = {t:.3f} s"
-        lo, hi = k.lower + self.joint_margin_rad, k.upper - self.joint_margin_rad
+        lo, hi = self.joint_lower + self.joint_margin, self.joint_upper - self.joint_margin
         bad = np.flatnonzero((q < lo) | (q > hi))
         if len(bad):
             j = int(bad[0])
@@ -100,41 +133,53 @@ class SafetyEnvelope:
                 "joint_limits",
                 f"{k.joint_names[j]} = {np.degrees(q[j]):.2f}° is outside "
                 f"[{np.degrees(lo[j]):.2f}°, {np.degrees(hi[j]):.2f}°] "
-                f"(limits less a {np.degrees(self.joint_margin_rad):.1f}° margin){at}",
+                f"(limits less a {np.degrees(self.joint_margin):.1f}° margin){at}",
             )
         for frame in self.checked_frames:
             p = k.fk(q, frame)[:3, 3]
-            out = np.flatnonzero((p < self.workspace_lower) | (p > self.workspace_upper))
+            out = np.flatnonzero((p < self.workspace_min) | (p > self.workspace_max))
             if len(out):
                 a = int(out[0])
                 axis = "xyz"[a]
                 raise SafetyError(
                     "workspace_box",
                     f"{frame} {axis} = {p[a]:.4f} m is outside the box "
-                    f"[{self.workspace_lower[a]:.3f}, {self.workspace_upper[a]:.3f}] m{at}",
+                    f"[{self.workspace_min[a]:.3f}, {self.workspace_max[a]:.3f}] m{at}",
                 )
         if self.plane_point is not None and self.plane_normal is not None:
             p = k.fk(q, self.depth_frame)[:3, 3]
             height = float(self.plane_normal @ (p - self.plane_point))
-            if height < -self.max_depth_below_plane_m:
+            if height < -self.max_depth_below_plane:
                 raise SafetyError(
                     "max_depth_below_plane",
                     f"{self.depth_frame} would be {-height * 1e3:.2f} mm below the support "
-                    f"plane (at most {self.max_depth_below_plane_m * 1e3:.2f} mm){at}",
+                    f"plane (at most {self.max_depth_below_plane * 1e3:.2f} mm){at}",
                 )
+
+    def pad_overload(self, deformation_m: np.ndarray) -> str | None:
+        """Why a tactile map breaks ``max_pad_deformation``, or None (also when unset)."""
+        if self.max_pad_deformation is None:
+            return None
+        peak = float(np.max(deformation_m))
+        if peak > self.max_pad_deformation:
+            return (
+                f"max_pad_deformation: pad compressed {peak * 1e3:.2f} mm "
+                f"(at most {self.max_pad_deformation * 1e3:.2f} mm)"
+            )
+        return None
 
     def check_trajectory(self, traj: JointTrajectory, every: int = 5) -> None:
         """Check every sample's velocities, the last pose and every ``every``-th pose."""
-        k = self.kinematics
+        k = self._model()
         V = np.asarray(traj.velocities, dtype=float)
-        vmax = k.velocity_limits * self.max_velocity_scaling
+        vmax = k.velocity_limits * self.velocity_scaling
         excess = np.abs(V) - vmax * (1 + 1e-6)
         if np.any(excess > 0):
             i, j = np.argwhere(excess > 0)[0]
             raise SafetyError(
                 "velocity_scaling",
                 f"{k.joint_names[j]} would move at {abs(V[i, j]):.3f} rad/s at t = "
-                f"{traj.times[i]:.3f} s, above {self.max_velocity_scaling:g} x its "
+                f"{traj.times[i]:.3f} s, above {self.velocity_scaling:g} x its "
                 f"{k.velocity_limits[j]:.3f} rad/s limit",
             )
         n = len(traj.times)

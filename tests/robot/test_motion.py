@@ -180,3 +180,20 @@ def test_guarded_move_rejects_bad_arguments(cell) -> None:
         mc.guarded_move([0, 0, 0], 0.02, 0.01, touched)
     with pytest.raises(ValueError, match="speed and max_distance"):
         mc.guarded_move([0, 0, -1], -0.02, 0.01, touched)
+
+
+def test_pad_overload_stops_a_guarded_move_with_a_fault() -> None:
+    clock = VirtualClock()
+    arm = SimArm(ARM, clock, NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES)
+    arm.connect()
+    tactile = SurfaceTactile(arm, clock, SURFACE_Z)
+    safety = SafetyEnvelope(ARM, max_pad_deformation=0.0005)
+    mc = MotionController(arm, ARM, safety, clock, tactile)
+    _go_above_surface(clock, mc, height=0.005)
+    # a predicate that never fires: the overload limit must stop the pad
+    h = mc.guarded_move([0, 0, -1], 0.01, 0.008, lambda f: False)
+    run_until_done(clock, h)
+    r = h.result()
+    assert r.status == MotionStatus.FAULT
+    assert r.reason.startswith("max_pad_deformation")
+    assert SURFACE_Z - 0.0007 < r.extra["stop_pose"][2, 3] < SURFACE_Z - 0.0005

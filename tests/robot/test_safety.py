@@ -37,7 +37,7 @@ def _assert_nothing_moved(clock: VirtualClock, arm: SimArm) -> None:
 
 
 def test_workspace_box_refuses_pad_below_the_box_floor() -> None:
-    clock, arm, mc = _cell(workspace_lower=(0.05, -0.45, 0.08))
+    clock, arm, mc = _cell(workspace_min=(0.05, -0.45, 0.08))
     with pytest.raises(SafetyError, match=r"workspace_box: pad z = 0\.0[0-9]+ m") as e:
         mc.move_linear(_pad_at([0.42, 0.0, 0.05]))
     assert e.value.limit == "workspace_box"
@@ -45,7 +45,7 @@ def test_workspace_box_refuses_pad_below_the_box_floor() -> None:
 
 
 def test_workspace_box_checks_the_flange_too() -> None:
-    clock, arm, mc = _cell(workspace_upper=(0.75, 0.45, 0.45))
+    clock, arm, mc = _cell(workspace_max=(0.75, 0.45, 0.45))
     # pad at 0.30 m: the flange is 8.5 cm above it, over the 0.45 m ceiling
     with pytest.raises(SafetyError, match="workspace_box: flange z"):
         mc.move_to(_pad_at([0.42, 0.0, 0.40]))
@@ -53,7 +53,7 @@ def test_workspace_box_checks_the_flange_too() -> None:
 
 
 def test_depth_below_plane_refuses_a_descent_into_the_support() -> None:
-    clock, arm, mc = _cell(max_depth_below_plane_m=0.003)
+    clock, arm, mc = _cell(max_depth_below_plane=0.003)
     mc.set_plane([0.42, 0.0, 0.10], [0.0, 0.0, -1.0])  # normal is re-oriented up
     h = mc.move_to(_pad_at([0.42, 0.0, 0.13]))
     clock.advance(3.0)
@@ -72,7 +72,7 @@ def test_depth_below_plane_refuses_a_descent_into_the_support() -> None:
 
 
 def test_joint_margin_refuses_goals_near_the_limits() -> None:
-    clock, arm, mc = _cell(joint_margin_rad=np.radians(5))
+    clock, arm, mc = _cell(joint_margin=np.radians(5))
     q = NOMINAL_Q_HOME.copy()
     q[5] = np.radians(-107)  # B: limit -110°, margin 5°
     with pytest.raises(SafetyError, match="joint_limits: joint_6 = -107.00°"):
@@ -81,23 +81,63 @@ def test_joint_margin_refuses_goals_near_the_limits() -> None:
 
 
 def test_velocity_scaling_refuses_a_faster_plan() -> None:
-    clock, arm, mc = _cell(MotionLimits(velocity_scaling=0.5), max_velocity_scaling=0.1)
+    clock, arm, mc = _cell(MotionLimits(velocity_scaling=0.5), velocity_scaling=0.1)
     with pytest.raises(SafetyError, match="velocity_scaling: joint_1 would move at"):
         mc.move_joints(NOMINAL_Q_HOME + np.array([1.0, 0, 0, 0, 0, 0, 0]))
     _assert_nothing_moved(clock, arm)
     # the same motion planned at 0.1 is accepted and runs
-    clock, arm, mc = _cell(MotionLimits(velocity_scaling=0.1), max_velocity_scaling=0.1)
+    clock, arm, mc = _cell(MotionLimits(velocity_scaling=0.1), velocity_scaling=0.1)
     h = mc.move_joints(NOMINAL_Q_HOME + np.array([1.0, 0, 0, 0, 0, 0, 0]))
     clock.advance(5.0)
     assert h.done() and h.result().status == MotionStatus.SUCCEEDED
 
 
 def test_envelope_parameters_are_validated() -> None:
-    with pytest.raises(ValueError, match="workspace_lower"):
-        SafetyEnvelope(ARM, workspace_lower=(1, 0, 0), workspace_upper=(0, 1, 1))
-    with pytest.raises(ValueError, match="max_velocity_scaling"):
-        SafetyEnvelope(ARM, max_velocity_scaling=1.5)
+    with pytest.raises(ValueError, match="workspace_min"):
+        SafetyEnvelope(ARM, workspace_min=(1, 0, 0), workspace_max=(0, 1, 1))
+    with pytest.raises(ValueError, match="velocity_scaling"):
+        SafetyEnvelope(ARM, velocity_scaling=1.5)
     with pytest.raises(ValueError, match="'gripper'"):
         SafetyEnvelope(ARM, checked_frames=("gripper",))
     with pytest.raises(ValueError, match="set_plane"):
         SafetyEnvelope(ARM).set_plane([0, 0, 0], [0, 0, 0])
+
+
+def test_envelope_built_without_a_model_is_bound_by_the_controller() -> None:
+    # the app builds the envelope from the configuration alone
+    safety = SafetyEnvelope(
+        workspace_min=np.array([0.15, -0.35, 0.0]),
+        workspace_max=np.array([0.75, 0.35, 0.80]),
+        max_depth_below_plane=0.004,
+        joint_lower=ARM.lower,
+        joint_upper=ARM.upper,
+        joint_margin=np.radians(2.0),
+        velocity_scaling=0.1,
+    )
+    with pytest.raises(RuntimeError, match="bind"):
+        safety.check_configuration(NOMINAL_Q_HOME)
+    clock = VirtualClock()
+    arm = SimArm(ARM, clock, NOMINAL_Q_HOME)
+    arm.connect()
+    mc = MotionController(
+        arm,
+        ARM,
+        safety,
+        clock,
+        None,
+        acceleration_limit=3.0,
+        jerk_limit=30.0,
+        control_period_s=0.001,
+    )
+    assert safety.kinematics is ARM
+    np.testing.assert_allclose(mc.planner.max_velocity, 0.1 * ARM.velocity_limits)
+    h = mc.move_joints(NOMINAL_Q_HOME + 0.05)
+    clock.advance(3.0)
+    assert h.result().status == MotionStatus.SUCCEEDED
+
+
+def test_pad_overload_names_the_limit() -> None:
+    safety = SafetyEnvelope(ARM, max_pad_deformation=0.0025)
+    assert safety.pad_overload(np.full((6, 2), 0.001)) is None
+    why = safety.pad_overload(np.full((6, 2), 0.003))
+    assert why is not None and why.startswith("max_pad_deformation: pad compressed 3.00 mm")
