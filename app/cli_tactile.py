@@ -1,0 +1,224 @@
+"""``cabletouch tactile``: watch a SUNTouch pad live, or serve an emulated one.
+
+* ``tactile monitor [--port DEV] [--rows 6 --cols 2 --baud 1000000] [--rate 1000]
+  [--gain 0.002] [--duration S]``: a live table of the taxel map (deformation in
+  mm and bias-free volts) with the frame rate and the timeout, garbage,
+  glitch and reconnect counters; ``--duration`` exits after S seconds.
+* ``tactile emulate [--scripted FILE] [--rows --cols] [--duration S]``: starts
+  the pty emulator, prints its device path on the first line and serves until
+  Ctrl-C (or S seconds). Without ``--scripted`` a cable-like ridge sweeps
+  slowly across the pad; ``FILE`` (.npy, .json or .yaml) holds a list of
+  ``rows x cols`` volt maps served one per poll, cycling.
+
+Exit status: 0 done, 1 the job failed (no frame arrived), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import yaml
+from rich.console import Console, Group
+from rich.live import Live
+from rich.table import Table
+from rich.text import Text
+
+from robot.interfaces import SensorUnavailable
+from robot.sim.suntouch_emulator import REST_VOLTS, SUNTouchEmulator
+from robot.suntouch import SUNTouchDriver, SUNTouchStats
+
+RIDGE_VOLTS = 0.6  # drop at the ridge of the emulated cable
+SWEEP_PERIOD_S = 6.0
+
+
+class BadInput(Exception):
+    """A bad argument or file: one line, exit status 2."""
+
+
+# -- monitor ----------------------------------------------------------------------------
+def _map_table(deformation_m: np.ndarray | None, volts: np.ndarray | None) -> Table:
+    rows, cols = (0, 0) if deformation_m is None else deformation_m.shape
+    table = Table(title="SUNTouch tactile map: deformation mm (bias-free V)")
+    table.add_column("row", justify="right")
+    for j in range(cols):
+        table.add_column(f"col {j}", justify="right")
+    for i in range(rows):
+        cells = [
+            f"{deformation_m[i, j] * 1e3:6.3f} ({volts[i, j]:+.3f})" for j in range(cols)
+        ]
+        table.add_row(str(i), *cells)
+    return table
+
+
+def _stats_line(stats: SUNTouchStats, state: str) -> Text:
+    return Text(
+        f"rate {stats.rate_hz:7.1f} Hz | frames {stats.frames} | timeouts {stats.timeouts} | "
+        f"garbage {stats.garbage} | glitches {stats.glitches} | reconnects {stats.reconnects}"
+        f" | {state}"
+    )
+
+
+def _render(driver: SUNTouchDriver) -> Group:
+    latest = driver.latest()
+    if isinstance(latest, SensorUnavailable):
+        return Group(_map_table(None, None), _stats_line(driver.stats(), latest.reason))
+    return Group(
+        _map_table(latest.deformation_m, latest.volts),
+        _stats_line(driver.stats(), f"t = {latest.timestamp:.3f} s"),
+    )
+
+
+def _monitor(args: argparse.Namespace) -> int:
+    _check_shape(args.rows, args.cols)
+    if args.duration is not None and args.duration <= 0:
+        raise BadInput(f"--duration must be > 0, got {args.duration}")
+    driver = SUNTouchDriver(
+        args.port, args.baud, args.rows, args.cols, rate_hz=args.rate, gain_m_per_v=args.gain
+    )
+    try:
+        driver.connect()
+    except ConnectionError as exc:
+        if not os.path.exists(args.port):
+            raise BadInput(f"--port {args.port}: no such device") from exc
+        print(f"tactile monitor: {exc}", file=sys.stderr)
+        return 1
+    console = Console(file=sys.stdout)
+    t_end = None if args.duration is None else time.monotonic() + args.duration
+    try:
+        with Live(_render(driver), console=console, refresh_per_second=10,
+                  auto_refresh=False) as live:
+            while t_end is None or time.monotonic() < t_end:
+                time.sleep(0.1)
+                live.update(_render(driver), refresh=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        driver.close()
+    stats = driver.stats()
+    console.print(_stats_line(stats, "closed"))
+    return 0 if stats.frames > 0 else 1
+
+
+# -- emulate ----------------------------------------------------------------------------
+def sweeping_ridge(rows: int, cols: int, clock: Callable[[], float] = time.monotonic
+                   ) -> Callable[[], np.ndarray]:
+    """Volts of a cable-like ridge sweeping back and forth across the rows."""
+    t0 = clock()
+    i = np.arange(rows)[:, None] * np.ones((1, cols))
+
+    def source() -> np.ndarray:
+        phase = ((clock() - t0) / SWEEP_PERIOD_S) % 1.0
+        centre = (rows - 1) * (1 - abs(2 * phase - 1))
+        return REST_VOLTS - RIDGE_VOLTS * np.exp(-0.5 * ((i - centre) / 0.6) ** 2)
+
+    return source
+
+
+def load_script(path: str, rows: int, cols: int) -> list[np.ndarray]:
+    """Maps (volts) from a .npy array (N, rows, cols) or a .json/.yaml list of maps."""
+    p = Path(path)
+    if not p.is_file():
+        raise BadInput(f"--scripted {path}: no such file")
+    try:
+        if p.suffix == ".npy":
+            data = np.load(p)
+        elif p.suffix == ".json":
+            data = np.asarray(json.loads(p.read_text()), dtype=float)
+        elif p.suffix in (".yaml", ".yml"):
+            data = np.asarray(yaml.safe_load(p.read_text()), dtype=float)
+        else:
+            raise BadInput(f"--scripted {path}: use a .npy, .json or .yaml file")
+    except (ValueError, TypeError, json.JSONDecodeError, yaml.YAMLError) as exc:
+        raise BadInput(f"--scripted {path}: cannot read maps ({exc})") from exc
+    if data.ndim == 2:
+        data = data[None]
+    if data.ndim != 3 or data.shape[1:] != (rows, cols) or len(data) == 0:
+        raise BadInput(
+            f"--scripted {path}: maps must have shape (N, {rows}, {cols}), got {data.shape}"
+        )
+    if not np.all(np.isfinite(data)) or data.min() < 0 or data.max() > 3.3:
+        raise BadInput(f"--scripted {path}: volts must be finite and within 0-3.3 V")
+    return list(data)
+
+
+def _emulate(args: argparse.Namespace) -> int:
+    _check_shape(args.rows, args.cols)
+    source = (
+        load_script(args.scripted, args.rows, args.cols)
+        if args.scripted
+        else sweeping_ridge(args.rows, args.cols)
+    )
+    emulator = SUNTouchEmulator(args.rows, args.cols, source=source)
+    path = emulator.start()
+    print(path, flush=True)
+    t_end = None if args.duration is None else time.monotonic() + args.duration
+    try:
+        while t_end is None or time.monotonic() < t_end:
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.stop()
+    print(f"served {emulator.polls} polls ({emulator.frames_sent} frames)", flush=True)
+    return 0
+
+
+# -- wiring -----------------------------------------------------------------------------
+def _check_shape(rows: int, cols: int) -> None:
+    if not 1 <= rows <= 32:
+        raise BadInput(f"--rows must be in 1..32, got {rows}")
+    if not 1 <= cols <= 32:
+        raise BadInput(f"--cols must be in 1..32, got {cols}")
+
+
+def _guard(handler: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return handler(args)
+        except BadInput as exc:
+            print(f"tactile {args.tactile_cmd}: {exc}", file=sys.stderr)
+            return 2
+
+    return run
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``tactile monitor`` and ``tactile emulate``."""
+    p = subparsers.add_parser("tactile", help="SUNTouch tactile pad: monitor or emulate")
+    sub = p.add_subparsers(dest="tactile_cmd", required=True)
+
+    mon = sub.add_parser("monitor", help="live taxel map with rate and error counters")
+    mon.add_argument("--port", default="/dev/ttyUSB0", help="serial device (default %(default)s)")
+    mon.add_argument("--baud", type=int, default=1_000_000)
+    mon.add_argument("--rows", type=int, default=6)
+    mon.add_argument("--cols", type=int, default=2)
+    mon.add_argument("--rate", type=float, default=1000.0, help="poll rate, Hz")
+    mon.add_argument("--gain", type=float, default=0.002, help="calibration gain, m/V")
+    mon.add_argument("--duration", type=float, default=None, help="exit after S seconds")
+    mon.set_defaults(func=_guard(_monitor))
+
+    emu = sub.add_parser("emulate", help="serve an emulated pad on a pty; prints its path")
+    emu.add_argument("--scripted", default=None, help="maps to serve (.npy/.json/.yaml, volts)")
+    emu.add_argument("--rows", type=int, default=6)
+    emu.add_argument("--cols", type=int, default=2)
+    emu.add_argument("--duration", type=float, default=None, help="exit after S seconds")
+    emu.set_defaults(func=_guard(_emulate))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m app.cli_tactile ...`` runs the sub-commands without the main CLI."""
+    parser = argparse.ArgumentParser(prog="cabletouch")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["tactile", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

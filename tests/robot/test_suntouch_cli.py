@@ -1,0 +1,78 @@
+"""``cabletouch tactile monitor`` and ``tactile emulate`` (app/cli_tactile.py)."""
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from app.cli_tactile import main, sweeping_ridge
+from robot.interfaces import TactileFrame
+from robot.sim.suntouch_emulator import SUNTouchEmulator
+from robot.suntouch import SUNTouchDriver
+
+
+def test_monitor_shows_the_map_rate_and_counters(capsys):
+    maps = [np.full((6, 2), 2.0)]
+    with SUNTouchEmulator(source=maps) as emu:
+        rc = main(["monitor", "--port", emu.path, "--duration", "0.6"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "SUNTouch tactile map" in out and "col 1" in out
+    assert "0.000 (+0.000)" in out  # bias-free at rest
+    for word in ("rate", "timeouts", "garbage", "glitches", "reconnects"):
+        assert word in out
+    frames = int(out.rsplit("frames ", 1)[1].split()[0])
+    assert frames > 300  # about 1 kHz for 0.6 s
+
+
+def test_monitor_names_a_missing_port(capsys):
+    assert main(["monitor", "--port", "/nonexistent/ttyUSB7", "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "tactile monitor: --port /nonexistent/ttyUSB7: no such device"
+
+
+def test_bad_shape_and_bad_script_are_named(tmp_path, capsys):
+    assert main(["emulate", "--rows", "0"]) == 2
+    assert "--rows must be in 1..32, got 0" in capsys.readouterr().err
+    assert main(["emulate", "--scripted", str(tmp_path / "none.json")]) == 2
+    assert "none.json: no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps([[[1.0, 1.0]] * 5]))
+    assert main(["emulate", "--scripted", str(bad)]) == 2
+    assert "maps must have shape (N, 6, 2), got (1, 5, 2)" in capsys.readouterr().err
+
+
+def test_emulate_prints_its_path_and_serves_a_script(tmp_path):
+    script = tmp_path / "maps.npy"
+    np.save(script, np.stack([np.full((6, 2), 1.0 + 0.001 * k) for k in range(50)]))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli_tactile", "emulate", "--scripted", str(script),
+         "--duration", "3"],
+        stdout=subprocess.PIPE, text=True,
+    )
+    try:
+        path = proc.stdout.readline().strip()
+        assert path.endswith("ttySUNTouch")
+        with SUNTouchDriver(path) as drv:
+            t0 = time.monotonic()
+            while not isinstance(drv.latest(), TactileFrame) and time.monotonic() - t0 < 2:
+                time.sleep(0.01)
+            frame = drv.latest()
+        assert isinstance(frame, TactileFrame)
+        assert 1.0 - 1e-3 <= frame.raw_volts.min() and frame.raw_volts.max() <= 1.05
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+
+
+def test_default_emulation_is_a_sweeping_ridge():
+    t = {"now": 0.0}
+    source = sweeping_ridge(6, 2, clock=lambda: t["now"])
+    first = source()
+    assert first.shape == (6, 2) and int(np.argmin(first[:, 0])) == 0
+    t["now"] = 3.0  # half a sweep: the ridge is at the far end
+    assert int(np.argmin(source()[:, 0])) == 5
+    assert source().max() == pytest.approx(2.5, abs=0.01)
