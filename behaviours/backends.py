@@ -97,9 +97,11 @@ class ExplorationParams:
     rotation search), ``end_cone`` (rad, ``default`` only: the narrower search
     at an endpoint the visual ordering says faces no gap, i.e. a likely true
     end), ``touch_threshold_m`` (deformation that counts as a
-    touch), ``descent_speed_m_s`` and ``max_descent_m`` (below the safe
-    height) of a descent, ``touch_retries`` (extra tries of a failed touch),
-    ``hover_height_m`` for the inspection pass, ``pad_pitch_m`` (taxel pitch).
+    touch), ``descent_speed_m_s`` and ``max_descent_m`` (the longest
+    descent from the safe height) of a descent, ``max_depth_below_plane_m``
+    (a descent ends at most this far below the plane; keep it under the
+    safety envelope's limit so the motion layer never refuses a descent),
+    ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for the inspection pass, ``pad_pitch_m`` (taxel pitch).
     """
 
     mode: str = "default"
@@ -117,6 +119,7 @@ class ExplorationParams:
     touch_threshold_m: float = 0.0002
     descent_speed_m_s: float = 0.02
     max_descent_m: float = 0.04
+    max_depth_below_plane_m: float = 0.003
     touch_retries: int = 2
     hover_height_m: float = 0.02
     pad_pitch_m: float = 0.004
@@ -126,7 +129,8 @@ class ExplorationParams:
             raise ValueError(f"ExplorationParams.mode must be one of {MODES}, got {self.mode!r}")
         for name in (
             "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
-            "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s", "max_descent_m",
+            "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
+            "max_descent_m", "max_depth_below_plane_m",
             "hover_height_m", "pad_pitch_m",
         ):  # fmt: skip
             value = getattr(self, name)

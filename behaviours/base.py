@@ -11,7 +11,8 @@ start something that must be stopped, :meth:`cancel` (called from
 Expected failures (unreachable, no contact, sensor unavailable, safety limit,
 bad data) end the leaf with FAILURE and the reason in ``feedback_message``;
 they are also recorded as a ``failure`` event. A ``ValueError`` raised by a
-perception function is such a failure, not a crash of the tree.
+perception function, or a ``SafetyError`` of the motion layer, is such a
+failure, not a crash of the tree.
 """
 
 from __future__ import annotations
@@ -23,6 +24,11 @@ from py_trees.common import Access, Status
 from py_trees.ports import BehaviourWithPorts
 
 from behaviours.backends import Backends
+
+# Errors that end a leaf with FAILURE and a reason instead of crashing the tree: bad data
+# from a perception function (ValueError), the safety envelope or the planner refusing a
+# motion (robot.safety.SafetyError, robot.trajectory.TrajectoryError: RuntimeErrors).
+EXPECTED = (ValueError, ArithmeticError, RuntimeError)
 
 STAGE_KEY = "/status/stage"
 ENDPOINT_KEY = "/status/endpoint"
@@ -61,7 +67,7 @@ class Leaf(BehaviourWithPorts):
             self._progress.set(STAGE_KEY, self.STAGE)
         try:
             self.start()
-        except (ValueError, ArithmeticError) as e:
+        except EXPECTED as e:
             self._start_error = f"{type(e).__name__}: {e}"
 
     def update(self) -> Status:
@@ -69,7 +75,7 @@ class Leaf(BehaviourWithPorts):
             return self.fail(self._start_error)
         try:
             return self.step()
-        except (ValueError, ArithmeticError) as e:
+        except EXPECTED as e:
             return self.fail(f"{type(e).__name__}: {e}")
 
     def terminate(self, new_status: Status) -> None:

@@ -230,7 +230,8 @@ class Descend(_StateLeaf):
         self._handle: MotionHandle | None = None
         self._pose = st.pose_above.copy()
         self._travel = 0.0
-        self._limit = self.params.safe_height_m + self.params.max_descent_m
+        p = self.params
+        self._limit = min(p.max_descent_m, p.safe_height_m + p.max_depth_below_plane_m)
         n = st.plane.normal
         thr = self.params.touch_threshold_m
         if self.params.mode == "default":

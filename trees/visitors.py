@@ -139,3 +139,7 @@ class TickLog:
             "changed": changed,
             "writes": writes,
         })
+
+
+TickLogger = TickLog
+"""Alias used by the app's runner."""
