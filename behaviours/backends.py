@@ -101,7 +101,8 @@ class ExplorationParams:
     descent from the safe height) of a descent, ``max_depth_below_plane_m``
     (a descent ends at most this far below the plane; keep it under the
     safety envelope's limit so the motion layer never refuses a descent),
-    ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for the inspection pass, ``pad_pitch_m`` (taxel pitch).
+    ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for
+    the inspection pass, ``pad_pitch_m`` (taxel pitch).
     """
 
     mode: str = "default"
