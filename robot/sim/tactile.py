@@ -1,4 +1,4 @@
-"""The simulated SUNTouch pad in-process (``tactile.backend: sim``).
+"""The simulated SUNTouch pad: in-process (``sim``) or over a pty (``emulated-serial``).
 
 Each sample takes the arm's *true* pad pose at the clock's current time,
 the contact model's deformation map there, and the contact model's volts
@@ -28,6 +28,8 @@ import numpy as np
 
 from robot.interfaces import Clock, SensorUnavailable, TactileFrame
 from robot.sim.contact import ContactModel
+from robot.sim.suntouch_emulator import SUNTouchEmulator, contact_source
+from robot.suntouch.driver import SUNTouchDriver, SUNTouchStats
 from robot.suntouch.processing import Calibration, TactileChain
 
 
@@ -150,3 +152,89 @@ class SimTactileSensor:
                 raw_volts=raw,
             )
         )
+
+
+class EmulatedSerialTactileSensor:
+    """``tactile.backend: emulated-serial``: the real driver over the pty emulator.
+
+    The emulator answers each poll with the contact model's noisy volts at the
+    pad pose of that moment (``pad_pose_source`` is called from the emulator's
+    thread); the :class:`SUNTouchDriver` reads them at ``rate_hz`` on the wall
+    clock and stamps frames with ``clock``. ``connect()`` returns once the first
+    bias is ready. ``driver_options`` go to the driver (``frame_timeout_s``,
+    ``stale_after_s``, ``glitch_threshold_v``, ...).
+    """
+
+    def __init__(
+        self,
+        contact_model: ContactModel,
+        pad_pose_source: Callable[[], np.ndarray],
+        clock: Clock | None = None,
+        gain_m_per_v: float | np.ndarray | list[float] | None = None,
+        offset_m: float | np.ndarray | list[float] = 0.0,
+        rate_hz: float = 1000.0,
+        seed: int = 0,
+        **driver_options: object,
+    ) -> None:
+        pad = contact_model.pad
+        self.rows, self.cols = pad.rows, pad.cols
+        self.emulator = SUNTouchEmulator(
+            pad.rows, pad.cols, source=contact_source(contact_model, pad_pose_source, seed),
+            seed=seed,
+        )
+        if gain_m_per_v is None:
+            gain_m_per_v = contact_model.voltage.nominal.scale_m_per_v
+        self._driver_args = dict(
+            rows=pad.rows, cols=pad.cols, rate_hz=rate_hz, gain_m_per_v=gain_m_per_v,
+            offset_m=offset_m, clock=clock, **driver_options,
+        )
+        self.driver: SUNTouchDriver | None = None
+
+    def connect(self) -> None:
+        if self.driver is not None:
+            return
+        self.driver = SUNTouchDriver(self.emulator.start(), **self._driver_args)
+        try:
+            self.driver.connect()
+            self.driver.wait_bias()
+        except Exception:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        if self.driver is not None:
+            self.driver.close()
+            self.driver = None
+        self.emulator.stop()
+
+    def __enter__(self) -> EmulatedSerialTactileSensor:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _connected(self) -> SUNTouchDriver:
+        if self.driver is None:
+            raise RuntimeError("EmulatedSerialTactileSensor not connected: call connect() first")
+        return self.driver
+
+    def latest(self) -> TactileFrame | SensorUnavailable:
+        if self.driver is None:
+            return SensorUnavailable(0.0, "EmulatedSerialTactileSensor not connected")
+        return self.driver.latest()
+
+    def frames_since(self, t: float) -> list[TactileFrame]:
+        return [] if self.driver is None else self.driver.frames_since(t)
+
+    def compute_bias(self) -> None:
+        self._connected().compute_bias()
+
+    def request_bias(self) -> None:
+        self._connected().request_bias()
+
+    def bias_ready(self) -> bool:
+        return self.driver is not None and self.driver.bias_ready()
+
+    def stats(self) -> SUNTouchStats:
+        return self._connected().stats()

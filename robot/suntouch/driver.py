@@ -224,6 +224,10 @@ class SUNTouchDriver:
         if self._thread is None:
             raise RuntimeError(f"SUNTouch {self.port} not connected: call connect() first")
         self.request_bias()
+        self.wait_bias(timeout_s)
+
+    def wait_bias(self, timeout_s: float = 1.0) -> None:
+        """Wait until every requested bias is ready (e.g. the one ``connect()`` starts)."""
         with self._bias_cv:
             target = self._bias_requested
             ok = self._bias_cv.wait_for(lambda: self._bias_completed >= target, timeout_s)

@@ -11,7 +11,7 @@ from robot.interfaces import SensorUnavailable, TactileFrame, TactileSensor
 from robot.sim.contact import ContactModel, PadGeometry
 from robot.sim.scene import scene_from_dict
 from robot.sim.suntouch_emulator import SUNTouchEmulator, contact_source
-from robot.sim.tactile import SimTactileSensor
+from robot.sim.tactile import EmulatedSerialTactileSensor, SimTactileSensor
 from robot.sim.world import World
 from robot.suntouch import SUNTouchDriver
 
@@ -154,3 +154,22 @@ def test_sim_and_emulated_serial_give_the_same_frames(contact):
         emu.stop()
     assert sim_map.max() > 0.0008
     np.testing.assert_allclose(serial_map, sim_map, atol=3e-5)  # noise only: 2 mV = 4 um
+
+
+def test_emulated_serial_backend_reads_the_contact_model_through_the_driver(contact):
+    top = PLANE_Z + 2 * RADIUS
+    state = {"pose": pad_over_cable(-0.002, top + 0.01)}
+    sensor = EmulatedSerialTactileSensor(contact, lambda: state["pose"])
+    assert isinstance(sensor, TactileSensor)
+    assert isinstance(sensor.latest(), SensorUnavailable)
+    with sensor:
+        assert sensor.bias_ready()
+        assert np.abs(sensor.latest().deformation_m).max() < 2e-5
+        state["pose"] = pad_over_cable(-0.002, top - 0.002)
+        time.sleep(0.03)
+        frame = sensor.latest()
+        true = contact.deformation(state["pose"])
+        np.testing.assert_allclose(frame.deformation_m, true, rtol=0.04, atol=2e-5)
+        assert analyse_tactile_map(frame.deformation_m, 0.004).decision == "cable"
+        assert sensor.stats().frames > 100
+    assert isinstance(sensor.latest(), SensorUnavailable)
