@@ -39,9 +39,16 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 2
     if rgb.shape[:2] != mask.shape:
         raise ValueError(f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has "
                          f"shape {mask.shape}")
-    n = int(mask.sum())
-    if n == 0:
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
         return Clusters([], np.zeros((0, 3)))
+    pad = blur_px + contour_px + 2
+    r0, c0 = max(0, rows.min() - pad), max(0, cols.min() - pad)
+    r1, c1 = rows.max() + pad + 1, cols.max() + pad + 1
+    full_shape = mask.shape
+    mask = mask[r0:r1, c0:c1]  # work on the bounding box of the cable pixels
+    rgb = rgb[r0:r1, c0:c1]
+    n = int(mask.sum())
     interior = mask
     if contour_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * contour_px + 1,) * 2)
@@ -86,7 +93,11 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 2
     label[interior] = assign + 1
     if interior is not mask:
         label = _spread_labels(label, mask)
-    masks = [label == k + 1 for k in range(cent.shape[0])]
+    masks = []
+    for k in range(cent.shape[0]):
+        m = np.zeros(full_shape, dtype=bool)
+        m[r0:r1, c0:c1] = label == k + 1
+        masks.append(m)
     return Clusters(masks, cent / w)
 
 

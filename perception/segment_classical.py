@@ -28,7 +28,7 @@ from perception.deprojection import (
     depth_to_camera_points,
     valid_depth,
 )
-from perception.masks import remove_small_components, remove_small_contours
+from perception.masks import remove_small_contours
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
@@ -38,8 +38,8 @@ class ClassicalSegmenter:
     """Plane + height + colour segmentation. Lengths in metres, areas in pixels."""
 
     ransac_threshold_m: float = 0.003
-    ransac_iterations: int = 200
-    cloud_step_px: int = 8
+    ransac_iterations: int = 150
+    cloud_step_px: int = 12
     min_height_m: float = 0.0015
     max_height_m: float = 0.025
     min_delta_e: float = 14.0
@@ -66,28 +66,29 @@ class ClassicalSegmenter:
         pts, _ = depth_to_camera_points(depth_f, K, valid_f, self.cloud_step_px)
         plane = fit_plane(pts, self.ransac_threshold_m, num_iterations=self.ransac_iterations,
                           seed=self.seed)
-        height = self._height_map(depth_f, valid_f, K, plane)
-        inl = np.abs(height) < self.ransac_threshold_m
-        sub = np.zeros_like(valid_f)
-        sub[::4, ::4] = True  # statistics on a 1/16 subsample
-        h_in = height[inl & valid_f & sub]
-        sigma = 1.4826 * float(np.median(np.abs(h_in))) if h_in.size else 0.0
+        height = self._height_map(depth_f, K, plane)
+        # statistics on a 1/16 subsample
+        h_sub, v_sub = height[::4, ::4], valid_f[::4, ::4]
+        inl_sub = v_sub & (np.abs(h_sub) < self.ransac_threshold_m)
+        sigma = 1.4826 * float(np.median(np.abs(h_sub[inl_sub]))) if inl_sub.any() else 0.0
         h_thr = max(self.min_height_m, 3.0 * sigma)
 
-        lab = cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2LAB).astype(np.float32)
-        plane_px = inl & valid_f & (np.abs(height) < h_thr)
-        stat_px = plane_px & sub if (plane_px & sub).any() else sub
-        ref = np.median(lab[stat_px], axis=0)
-        delta_e = np.sqrt(np.sum((lab - ref) ** 2, axis=2))
-        de_plane = delta_e[stat_px]
+        lab = cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2LAB)
+        plane_px = valid_f & (np.abs(height) < min(h_thr, self.ransac_threshold_m))
+        stat_sub = plane_px[::4, ::4]
+        lab_sub = lab[::4, ::4]
+        ref = np.median(lab_sub[stat_sub] if stat_sub.any() else lab_sub.reshape(-1, 3), axis=0)
+        de2 = self._delta_e_squared(lab, ref)
+        de_plane = np.sqrt(de2[::4, ::4][stat_sub] if stat_sub.any() else de2[::4, ::4].ravel())
         med = float(np.median(de_plane))
         mad = 1.4826 * float(np.median(np.abs(de_plane - med)))
         c_thr = max(self.min_delta_e, med + 5.0 * mad)
 
-        height_cue = valid_f & (height > h_thr) & (height < self.max_height_m)
+        low = (height < self.max_height_m) & valid_f
+        height_cue = low & (height > h_thr)
         silhouette = self._silhouette(plane_px)
-        on_plane = (~valid_f & silhouette) | ((height > -h_thr) & (height < self.max_height_m))
-        colour_cue = (delta_e > c_thr) & on_plane
+        on_plane = (~valid_f & silhouette) | (low & (height > -h_thr))
+        colour_cue = (de2 > c_thr**2) & on_plane
         strong = height_cue & colour_cue
         weak = height_cue | colour_cue
         if self.refine == "grabcut":
@@ -97,51 +98,59 @@ class ClassicalSegmenter:
         else:
             raise ValueError(f"refine must be 'hysteresis' or 'grabcut', got {self.refine!r}")
 
-        z_med = float(np.median(depth_f[valid_f & sub]))
+        z_med = float(np.median(depth_f[::4, ::4][v_sub]))
         width_px = 2.0 * self.max_cable_radius_m * K[0, 0] / z_med
         tall = valid_f & (height >= self.max_height_m)
         cable = self._remove_obstacles(cable, width_px, lab, tall, ~valid_f, self.min_area_px)
         cable = remove_small_contours(cable, self.min_area_px)
-        cable = remove_small_components(cable, self.min_area_px)
 
         support = (valid_f & (np.abs(height) < max(h_thr, self.ransac_threshold_m))) | (
-            ~valid_f & silhouette & (delta_e <= c_thr))
+            ~valid_f & silhouette & (de2 <= c_thr**2))
         support &= ~cable
         support = cv2.morphologyEx(support.astype(np.uint8), cv2.MORPH_CLOSE,
                                    np.ones((5, 5), np.uint8)) > 0
-        support &= ~cable
-        support = remove_small_components(support, 50 * self.min_area_px)
+        support &= ~cable & silhouette
         return SegmentationResult(
             support_mask=support, cable_mask=cable, instance_masks=[], labels=[],
-            extra={"plane_camera": plane, "height_m": height, "height_threshold_m": h_thr,
-                   "delta_e_threshold": c_thr, "depth_sigma_m": sigma})
+            extra={"plane_camera": plane, "height_m": np.where(valid_f, height, np.nan),
+                   "height_threshold_m": h_thr, "delta_e_threshold": c_thr,
+                   "depth_sigma_m": sigma})
 
     @staticmethod
-    def _height_map(depth: np.ndarray, valid: np.ndarray, K: np.ndarray,
-                    plane: Plane) -> np.ndarray:
+    def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
+        ref_img = np.empty_like(lab)
+        ref_img[...] = np.round(ref).astype(np.uint8)
+        d = cv2.absdiff(lab, ref_img).astype(np.float32)
+        return cv2.transform(cv2.multiply(d, d), np.ones((1, 3), np.float32))
+
+    @staticmethod
+    def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:
+        """Signed height (m) above the plane of every pixel's depth point (0-depth
+        pixels get minus the plane's distance: mask them with the valid mask)."""
         h, w = depth.shape
-        u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        x = (u - K[0, 2]) / K[0, 0]
-        y = (v - K[1, 2]) / K[1, 1]
-        n = plane.normal.astype(np.float32)
-        d0 = float(plane.point @ plane.normal)
-        height = depth * (x * n[0] + y * n[1] + n[2]) - d0
-        return np.where(valid, height, np.nan).astype(np.float32)
+        n = plane.normal
+        fu = ((np.arange(w, dtype=np.float32) - K[0, 2]) * (n[0] / K[0, 0])).astype(np.float32)
+        fv = ((np.arange(h, dtype=np.float32) - K[1, 2]) * (n[1] / K[1, 1]) + n[2]).astype(
+            np.float32)
+        factor = fv[:, None] + fu[None, :]
+        return depth * factor - np.float32(plane.point @ n)
 
     @staticmethod
     def _silhouette(plane_px: np.ndarray) -> np.ndarray:
         """Filled convex hull of the largest component of plane pixels (the support's
         extent, with whatever lies on it)."""
-        m = plane_px.astype(np.uint8)
+        m = np.ascontiguousarray(plane_px[::4, ::4]).astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-        out = np.zeros(m.shape, np.uint8)
+        out = np.zeros(plane_px.shape, np.uint8)
         if n <= 1:
             return out.astype(bool)
         big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         contours, _ = cv2.findContours((labels == big).astype(np.uint8), cv2.RETR_EXTERNAL,
                                        cv2.CHAIN_APPROX_SIMPLE)
-        cv2.fillConvexPoly(out, cv2.convexHull(np.vstack(contours)), 1)
-        return out.astype(bool)
+        hull = cv2.convexHull(np.vstack(contours) * 4 + 2)
+        cv2.fillConvexPoly(out, hull, 1)
+        return cv2.dilate(out, np.ones((5, 5), np.uint8)).astype(bool)
 
     @staticmethod
     def _hysteresis(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
@@ -173,36 +182,49 @@ class ClassicalSegmenter:
         widths (sheets, box tops), and the slivers (side faces, depth-dropout
         edges) within one cable width of such a region or of a tall object that
         have no depth or a colour close to that obstacle's own (lightness
-        weighted 0.35)."""
+        weighted 0.35). Obstacles are found at quarter resolution, slivers are
+        removed at full resolution in a window around each obstacle."""
         d = int(np.ceil(2.2 * cable_width_px)) | 1
         if d < 3 or not mask.any():
             return mask
-        m = mask.astype(np.uint8)
-        small = cv2.resize(m, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_NEAREST)
+        H, W = mask.shape
+        size_small = (max(1, W // 4), max(1, H // 4))
+        small = cv2.resize(mask.astype(np.uint8), size_small, interpolation=cv2.INTER_NEAREST)
         ds = max(3, (d // 4) | 1)
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ds, ds))
         wide = cv2.morphologyEx(small, cv2.MORPH_OPEN, disk)
-        wide_full = cv2.resize(wide.astype(np.float32), (mask.shape[1], mask.shape[0]),
-                               interpolation=cv2.INTER_LINEAR) > 0.25
-        core = (wide_full & mask) | remove_small_components(tall, min_area_px)
-        if not core.any():
+        tall_small = cv2.resize(tall.astype(np.uint8), size_small,
+                                interpolation=cv2.INTER_NEAREST)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(wide | tall_small, connectivity=8)
+        if n <= 1:
             return mask
-        grown5 = cv2.dilate(wide_full.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-        out = mask & ~grown5
+        out = mask.copy()
         w = int(np.ceil(cable_width_px)) | 1
-        n, labels = cv2.connectedComponents(core.astype(np.uint8), connectivity=8)
-        grown = cv2.dilate(labels.astype(np.float32), np.ones((w + 6, w + 6), np.uint8))
-        band = out & (grown > 0)
-        if not band.any():
-            return out
+        margin = w + 12
         wl = np.array([0.35, 1.0, 1.0], dtype=np.float32)
         for k in range(1, n):
-            near = band & (grown == k)
-            if not near.any():
+            x, y, bw, bh, area = stats[k]
+            if area * 16 < min_area_px:
                 continue
-            colour = lab[labels == k].mean(axis=0)
-            de = np.sqrt(np.sum(((lab[near] - colour) * wl) ** 2, axis=1))
-            rr, cc = np.nonzero(near)
-            sel = (de < sliver_delta_e) | no_depth[rr, cc]
-            out[rr[sel], cc[sel]] = False
-        return remove_small_components(out, min_area_px)
+            x0, y0 = max(0, 4 * x - margin), max(0, 4 * y - margin)
+            x1, y1 = min(W, 4 * (x + bw) + margin), min(H, 4 * (y + bh) + margin)
+            sub = (labels == k).astype(np.float32)
+            comp = cv2.resize(sub, (W, H), interpolation=cv2.INTER_LINEAR)[y0:y1, x0:x1] > 0.25
+            is_wide = bool(wide[labels == k].any())
+            roi = out[y0:y1, x0:x1]
+            comp &= roi | tall[y0:y1, x0:x1]
+            if not comp.any():
+                continue
+            grown5 = cv2.dilate(comp.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+            if is_wide:
+                roi &= ~grown5
+            band = (cv2.dilate(comp.astype(np.uint8), np.ones((w + 6, w + 6), np.uint8)) > 0) & roi
+            if not band.any():
+                continue
+            lab_roi = lab[y0:y1, x0:x1].astype(np.float32)
+            colour = lab_roi[comp].mean(axis=0)
+            de = np.sqrt(np.sum(((lab_roi[band] - colour) * wl) ** 2, axis=1))
+            rr, cc = np.nonzero(band)
+            sel = (de < sliver_delta_e) | no_depth[y0:y1, x0:x1][rr, cc]
+            roi[rr[sel], cc[sel]] = False
+        return out

@@ -12,9 +12,14 @@ def skeletonize(mask: np.ndarray) -> np.ndarray:
     m = np.asarray(mask, dtype=bool)
     if m.ndim != 2:
         raise ValueError(f"skeletonize: mask must be 2-D, got shape {m.shape}")
-    if not m.any():
+    rows, cols = np.nonzero(m)
+    if rows.size == 0:
         return np.zeros_like(m)
-    return _sk_skeletonize(m)
+    r0, c0 = max(0, rows.min() - 2), max(0, cols.min() - 2)
+    r1, c1 = rows.max() + 3, cols.max() + 3
+    out = np.zeros_like(m)
+    out[r0:r1, c0:c1] = _sk_skeletonize(m[r0:r1, c0:c1])  # on the bounding box: faster
+    return out
 
 
 def skeleton_pixels(skel: np.ndarray) -> np.ndarray:

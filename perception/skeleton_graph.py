@@ -94,6 +94,14 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
     return paths
 
 
+def _label_centroids(labels: np.ndarray, n: int) -> np.ndarray:
+    """(n, 2) (row, col) centroid of each label 1..n."""
+    rr, cc = np.nonzero(labels)
+    lab = labels[rr, cc] - 1
+    cnt = np.maximum(np.bincount(lab, minlength=n), 1)
+    return np.column_stack([np.bincount(lab, rr, n) / cnt, np.bincount(lab, cc, n) / cnt])
+
+
 def _path_length(path: np.ndarray) -> float:
     if path.shape[0] < 2:
         return 0.0
@@ -183,6 +191,22 @@ def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
     only when their summed bending is below ``max_bend_rad``.
     """
     skel = np.asarray(skel, dtype=bool)
+    rows, cols = np.nonzero(skel)
+    if rows.size == 0:
+        return SkeletonTrace([], [])
+    pad = 4
+    r0, c0 = max(0, rows.min() - pad), max(0, cols.min() - pad)
+    crop = skel[r0:rows.max() + pad + 1, c0:cols.max() + pad + 1]
+    trace = _trace(crop, radius_px, crossing_merge_px, spur_length_px, direction_px,
+                   max_bend_rad)
+    shift = np.array([c0, r0], dtype=float)
+    return SkeletonTrace([c + shift for c in trace.chains], trace.bridged,
+                         trace.crossings + shift if trace.crossings.size else trace.crossings)
+
+
+def _trace(skel: np.ndarray, radius_px: float, crossing_merge_px: float | None,
+           spur_length_px: float | None, direction_px: float | None,
+           max_bend_rad: float) -> SkeletonTrace:
     r = max(1.0, float(radius_px))
     merge_px = 14.0 * r if crossing_merge_px is None else crossing_merge_px
     spur_px = 2.0 * r + 3.0 if spur_length_px is None else spur_length_px
@@ -234,8 +258,7 @@ def trace_skeleton(skel: np.ndarray, radius_px: float = 4.0,
     # 2. a junction left with one branch (e.g. the fork at a blunt cable tip) is an end;
     #    the branch is later extended through it to the tip
     deg = degrees()
-    centroids = ndimage.center_of_mass(region, region_labels, range(1, n_regions + 1)) \
-        if n_regions else []
+    centroids = _label_centroids(region_labels, n_regions)
     tip_through: dict[tuple[int, int], np.ndarray] = {}
     for bi, br in enumerate(branches):
         for e in (0, 1):
