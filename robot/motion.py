@@ -286,13 +286,17 @@ class MotionController:
         max_distance: float,
         stop_predicate: StopPredicate,
         frame: str = "pad",
+        clip_to_envelope: bool = False,
     ) -> MotionHandle:
         """Move ``frame`` along ``direction_world`` at ``speed`` (m/s) until the predicate fires.
 
         Goes at most ``max_distance`` (m), orientation held. The result's
         ``extra``: ``stop_pose`` (4 x 4), ``travel_m`` (along the direction),
         and when triggered ``trigger_time``, ``trigger_pose``,
-        ``trigger_travel_m``, ``overshoot_m``.
+        ``trigger_travel_m``, ``overshoot_m``. A move that would take the pad
+        deeper below the plane than the envelope allows raises
+        :class:`SafetyError`, unless ``clip_to_envelope``: then it is shortened
+        to end at the depth limit (``extra["clipped_m"]`` = the distance cut off).
         """
         d = np.asarray(direction_world, dtype=float)
         if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
@@ -304,12 +308,25 @@ class MotionController:
         d = d / np.linalg.norm(d)
         q0 = self.arm.joint_positions()
         goal = self.kinematics.fk(q0, frame)
+        clipped = 0.0
+        if clip_to_envelope:
+            allowed = self.safety.depth_allowance_along(q0, d)
+            if allowed is not None and allowed < max_distance:
+                if allowed <= 1e-4:
+                    raise SafetyError(
+                        "max_depth_below_plane",
+                        f"{self.safety.depth_frame} is already at the depth limit",
+                    )
+                clipped = max_distance - allowed
+                max_distance = allowed - 1e-6
         goal[:3, 3] += d * max_distance
         plan = self._plan_line(q0, goal, frame, speed)
         if not isinstance(plan, LinePlan):
             return plan
         self.safety.check_trajectory(plan.trajectory)
         handle = GuardedMoveHandle(self, plan, d, stop_predicate, self.clock.now())
+        if clipped:
+            handle._extra["clipped_m"] = clipped
         handle.arm_handle = self.arm.execute(plan.trajectory)
         self._monitor(handle)
         return handle

@@ -156,6 +156,18 @@ class SafetyEnvelope:
                     f"plane (at most {self.max_depth_below_plane * 1e3:.2f} mm){at}",
                 )
 
+    def depth_allowance_along(self, q: np.ndarray, direction: np.ndarray) -> float | None:
+        """How far the depth frame may go along ``direction`` from ``q`` before the depth
+        limit (m), or None when there is no plane or the direction does not descend."""
+        if self.plane_point is None or self.plane_normal is None:
+            return None
+        p = self._model().fk(q, self.depth_frame)[:3, 3]
+        rate = float(self.plane_normal @ np.asarray(direction, dtype=float))
+        if rate >= 0:
+            return None
+        height = float(self.plane_normal @ (p - self.plane_point))
+        return max(0.0, (height + self.max_depth_below_plane) / -rate)
+
     def pad_overload(self, deformation_m: np.ndarray) -> str | None:
         """Why a tactile map breaks ``max_pad_deformation``, or None (also when unset)."""
         if self.max_pad_deformation is None:

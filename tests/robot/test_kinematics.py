@@ -54,6 +54,8 @@ def test_home_camera_looks_down_from_042_above_plane_centre(arm: SIA5F) -> None:
     T = arm.fk(NOMINAL_Q_HOME, "camera")
     np.testing.assert_allclose(T[:3, 3], [0.42, 0.0, 0.52], atol=2e-4)
     np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-3)
+    # image "up" (-y) toward +x, as the built-in scenes' camera (up_hint +x)
+    np.testing.assert_allclose(T[:3, 1], [-1.0, 0.0, 0.0], atol=1e-3)
     assert arm.within_limits(NOMINAL_Q_HOME, margin_rad=np.radians(5))
 
 

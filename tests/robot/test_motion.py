@@ -9,7 +9,7 @@ from robot.clock import VirtualClock
 from robot.interfaces import MotionStatus, SensorUnavailable, TactileFrame
 from robot.kinematics import SIA5F
 from robot.motion import MotionController
-from robot.safety import SafetyEnvelope
+from robot.safety import SafetyEnvelope, SafetyError
 from robot.sim.arm import NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES, SimArm
 
 ARM = SIA5F(tool_frames=NOMINAL_TOOL_FRAMES)
@@ -197,3 +197,18 @@ def test_pad_overload_stops_a_guarded_move_with_a_fault() -> None:
     assert r.status == MotionStatus.FAULT
     assert r.reason.startswith("max_pad_deformation")
     assert SURFACE_Z - 0.0007 < r.extra["stop_pose"][2, 3] < SURFACE_Z - 0.0005
+
+
+def test_guarded_move_clipped_to_the_depth_limit(cell) -> None:
+    clock, arm, _, mc = cell
+    mc.set_plane([0.42, 0.0, SURFACE_Z - 0.01], [0.0, 0.0, 1.0])  # plane 1 cm under the surface
+    _go_above_surface(clock, mc, height=0.01)  # pad 20 mm above the plane
+    with pytest.raises(SafetyError, match="max_depth_below_plane"):
+        mc.guarded_move([0, 0, -1], 0.02, 0.04, lambda f: False)
+    h = mc.guarded_move([0, 0, -1], 0.02, 0.04, lambda f: False, clip_to_envelope=True)
+    run_until_done(clock, h)
+    r = h.result()
+    assert r.status == MotionStatus.MAX_DISTANCE
+    assert r.extra["clipped_m"] == pytest.approx(0.04 - 0.024, abs=1e-5)
+    # ended at the 4 mm depth allowance below the plane
+    assert r.extra["stop_pose"][2, 3] == pytest.approx(SURFACE_Z - 0.01 - 0.004, abs=1e-5)
