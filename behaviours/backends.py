@@ -17,6 +17,14 @@ import numpy as np
 from robot.interfaces import Camera, Clock, MotionHandle, TactileFrame, TactileSensor
 
 MODES = ("paper", "default")
+IDEAS = (
+    "guarded_descent",  # one guarded descent checked at the tactile rate (paper: Δz steps)
+    "prediction",  # next direction predicted from the curve / toward the gap's other end
+    "alternating_rotation",  # search ±θ, ±2θ … closest first (paper: θ, 2θ … one way)
+    "end_cone",  # narrower search at an endpoint facing no gap (a likely true end)
+    "join_stop",  # stop when the exploration joins a seen segment
+    "axis_height",  # tactile points on the cable axis (plane + radius), like the visual ones
+)
 
 
 @runtime_checkable
@@ -102,7 +110,8 @@ class ExplorationParams:
     (a descent ends at most this far below the plane; keep it under the
     safety envelope's limit so the motion layer never refuses a descent),
     ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for
-    the inspection pass, ``pad_pitch_m`` (taxel pitch).
+    the inspection pass, ``pad_pitch_m`` (taxel pitch), ``disabled_ideas``
+    (``default`` mode ideas switched off, for ablations; see :data:`IDEAS`).
     """
 
     mode: str = "default"
@@ -124,6 +133,7 @@ class ExplorationParams:
     touch_retries: int = 2
     hover_height_m: float = 0.02
     pad_pitch_m: float = 0.004
+    disabled_ideas: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -137,10 +147,24 @@ class ExplorationParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ExplorationParams.{name} must be finite and > 0, got {value}")
+        unknown = set(self.disabled_ideas) - set(IDEAS)
+        if unknown:
+            raise ValueError(f"ExplorationParams.disabled_ideas: unknown {sorted(unknown)}; "
+                             f"the default mode's ideas are {IDEAS}")
         if self.max_steps_per_endpoint < 1:
             raise ValueError("ExplorationParams.max_steps_per_endpoint must be >= 1")
         if self.touch_retries < 0:
             raise ValueError("ExplorationParams.touch_retries must be >= 0")
+
+    def uses(self, idea: str) -> bool:
+        """Whether the ``default`` mode's ``idea`` (one of :data:`IDEAS`) is on.
+
+        ``paper`` uses none of them; ``default`` all but ``disabled_ideas``
+        (for the benchmark's ablations).
+        """
+        if idea not in IDEAS:
+            raise ValueError(f"unknown idea {idea!r}; one of {IDEAS}")
+        return self.mode == "default" and idea not in self.disabled_ideas
 
 
 Segmenter = Callable[..., Any]

@@ -108,9 +108,10 @@ class BeginExploration(Leaf):
         p = self.params
         R_d = geo.orientation_from(plane.normal, task.previous_point, task.point)
         cone = p.rotation_cone
-        if p.mode == "default" and task.target is None:
+        if p.uses("end_cone") and task.target is None:
             cone = min(p.end_cone, p.rotation_cone)  # a likely true end: search narrower
-        schedule = geo.RotationSchedule(p.theta, cone, p.mode)
+        order = "default" if p.uses("alternating_rotation") else "paper"
+        schedule = geo.RotationSchedule(p.theta, cone, order)
         schedule.reset(R_d)
         point = geo.project_on_plane(task.point, plane.point, plane.normal)
         state = ExplorationState(
@@ -234,7 +235,8 @@ class Descend(_StateLeaf):
         self._limit = min(p.max_descent_m, p.safe_height_m + p.max_depth_below_plane_m)
         n = st.plane.normal
         thr = self.params.touch_threshold_m
-        if self.params.mode == "default":
+        self._guarded = p.uses("guarded_descent")
+        if self._guarded:
             self._handle = self.backends.motion.guarded_move(
                 -n, self.params.descent_speed_m_s, self._limit,
                 lambda frame: tactile.is_touch(frame.deformation_m, thr), self.backends.pad_frame)
@@ -253,7 +255,7 @@ class Descend(_StateLeaf):
             return Status.RUNNING
         result = self._handle.result()
         st = self.state
-        if self.params.mode == "default":
+        if self._guarded:
             if result.status == MotionStatus.TRIGGERED:
                 st.touched = True
                 st.contact_pose = np.asarray(result.extra.get("stop_pose", self._pose))
@@ -343,7 +345,7 @@ class ClassifyContact(_StateLeaf):
         if st.decision == "cable":
             c = tactile.contact_centroid(st.tactile_map, self.params.pad_pitch_m)
             point = geo.tactile_point_to_world(st.contact_pose, c, st.plane.point, st.plane.normal)
-            if self.params.mode == "default":  # on the cable axis, like the visual points
+            if self.params.uses("axis_height"):  # on the cable axis, like the visual points
                 point = point + task.cable.radius_m * st.plane.normal
             st.new_points = [point]
         else:
@@ -404,7 +406,7 @@ class AddTactilePoint(_StateLeaf):
         st.task.cable.tactile_points.append(p_new)
         z = st.plane.normal
         try:
-            if self.params.mode == "paper":
+            if not self.params.uses("prediction"):
                 st.R_d = geo.orientation_from(z, st.last_point, p_new)
             else:
                 hist = np.vstack([*st.history[-4:], p_new])
@@ -437,7 +439,7 @@ class CheckStop(_StateLeaf):
             cable.reached.add(k)
             cable.reached.add(task.index)
             st.finish(f"reached endpoint {k}")
-        elif self.params.mode == "default":
+        elif self.params.uses("join_stop"):
             own = np.asarray(task.history).reshape(-1, 3)
             others = [s for s in cable.segments if not _same_chain(s, own)]
             if others:

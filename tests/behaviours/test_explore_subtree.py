@@ -53,3 +53,25 @@ def test_default_needs_fewer_touches_than_paper(tmp_path):
         counts[mode] = (work.touches, clock.now())
     # the outer ends: paper searches ±60° (8 rotations), default ±30° (4) at a likely true end
     assert counts["paper"][0] - counts["default"][0] >= 2 * (8 - 4)
+
+
+def _run(tmp_path, mode, **params):
+    py_trees.blackboard.Blackboard.clear()
+    tree, backends, cable, motion, tactile, clock, work, o = setup_scene(tmp_path, mode, **params)
+    assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
+    err = max(polyline_distance(p[None, :2], cable.line) for p in work.tactile_array())
+    heights = work.tactile_array()[:, 2] - PLANE.point[2]
+    return work, motion, err, heights, cable
+
+
+def test_each_default_idea_can_be_switched_off(tmp_path):
+    full, m_full, _, h_full, cable = _run(tmp_path, "default")
+    no_cone, *_ = _run(tmp_path, "default", disabled_ideas=("end_cone",))
+    assert no_cone.touches - full.touches == 2 * (8 - 4)  # two outer ends, ±60° vs ±30°
+    no_guard, m_steps, *_ = _run(tmp_path, "default", disabled_ideas=("guarded_descent",))
+    assert not any(k == "guarded" for k, _ in m_steps.calls)
+    assert any(k == "guarded" for k, _ in m_full.calls)
+    _, _, _, h_plane, _ = _run(tmp_path, "default", disabled_ideas=("axis_height",))
+    assert np.allclose(h_full, cable.radius) and np.allclose(h_plane, 0.0)
+    with pytest.raises(ValueError, match="unknown"):
+        _run(tmp_path, "default", disabled_ideas=("telepathy",))
