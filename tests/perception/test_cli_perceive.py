@@ -1,0 +1,98 @@
+"""``cabletouch perceive`` on image files (handler called in-process)."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from synth_scenes import curve_px, make_scene
+
+from app.cli_perceive import default_intrinsics, main
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    sc = make_scene([curve_px("wave")], [(30, 70, 170)], seed=9)
+    d = tmp_path_factory.mktemp("perceive")
+    cv2.imwrite(str(d / "rgb.png"), sc.rgb[..., ::-1])
+    cv2.imwrite(str(d / "depth.png"), np.rint(sc.depth_m * 1000).astype(np.uint16))
+    cv2.imwrite(str(d / "mask.png"), sc.cable_mask.astype(np.uint8) * 255)
+    K = sc.K
+    (d / "intrinsics.json").write_text(json.dumps(
+        {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "width": 1280,
+         "height": 720}))
+    (d / "pose.json").write_text(json.dumps(sc.camera_pose.tolist()))
+    cv2.imwrite(str(d / "empty.png"), np.zeros((720, 1280), np.uint8))
+    small = cv2.resize(sc.rgb, (640, 360))
+    cv2.imwrite(str(d / "small.png"), small[..., ::-1])
+    cv2.imwrite(str(d / "small_mask.png"),
+                cv2.resize(sc.cable_mask.astype(np.uint8) * 255, (640, 360)))
+    return d, sc
+
+
+def test_perceive_with_depth_writes_the_documented_json(files, capsys):
+    d, sc = files
+    out = d / "out.json"
+    rc = main(["--rgb", str(d / "rgb.png"), "--depth", str(d / "depth.png"), "--intrinsics",
+               str(d / "intrinsics.json"), "--camera-pose", str(d / "pose.json"),
+               "--out", str(out)])
+    assert rc == 0
+    doc = json.loads(out.read_text())
+    assert len(doc["cables"]) == 1
+    cable = doc["cables"][0]
+    assert cable["segments"] == 1 and cable["gaps"] == 0
+    ends = np.array(cable["endpoints_px"])
+    true = sc.centerlines_px[0][[0, -1]]
+    assert min(np.abs(ends - true).max(), np.abs(ends[::-1] - true).max()) < 12
+    cm = np.array(cable["centerline_m"])
+    assert cm.shape[1] == 3
+    d_end = min(np.linalg.norm(cm[[0, -1]] - sc.centerlines_world[0][[0, -1]], axis=1).max(),
+                np.linalg.norm(cm[[-1, 0]] - sc.centerlines_world[0][[0, -1]], axis=1).max())
+    assert d_end < 0.006
+    px = np.array(cable["centerline_px"])
+    assert np.linalg.norm(px[0] - ends[0]) < 2.0  # ordered end to end
+    assert "segmentation" in doc["timings_ms"] and doc["message"] == ""
+    assert "1 cable(s)" in capsys.readouterr().out
+
+
+def test_perceive_plain_photo_with_mask_and_no_depth(files, capsys):
+    d, _ = files
+    rc = main(["--rgb", str(d / "small.png"), "--mask", str(d / "small_mask.png"),
+               "--mode", "paper"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["cables"]) >= 1
+    assert doc["cables"][0]["centerline_m"] is None
+    K = default_intrinsics(640, 360)
+    assert K[0, 0] == pytest.approx(455.0)
+
+
+def test_perceive_empty_mask_says_no_cable_found(files, capsys):
+    d, _ = files
+    rc = main(["--rgb", str(d / "rgb.png"), "--mask", str(d / "empty.png")])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["cables"] == [] and doc["message"] == "no cable found"
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--depth", "missing.png"], "--depth missing.png"),
+    ([], "--mask is required without --depth"),
+    (["--mask", "{d}/mask.png", "--intrinsics", "{d}/pose.json"], "--intrinsics"),
+    (["--mask", "{d}/small_mask.png"], "does not match"),
+])
+def test_perceive_bad_input_exits_2_naming_it(files, capsys, extra, needle):
+    d, _ = files
+    args = ["--rgb", str(d / "rgb.png")] + [a.format(d=d) for a in extra]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_perceive_entirely_invalid_depth_exits_2(files, tmp_path, capsys):
+    d, _ = files
+    cv2.imwrite(str(tmp_path / "zero.png"), np.zeros((720, 1280), np.uint16))
+    assert main(["--rgb", str(d / "rgb.png"), "--depth", str(tmp_path / "zero.png")]) == 2
+    assert "entirely invalid" in capsys.readouterr().err
