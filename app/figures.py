@@ -136,8 +136,10 @@ class RecordData:
         def read(p: Path) -> np.ndarray | None:
             import open3d as o3d
 
-            pts = np.asarray(o3d.io.read_point_cloud(str(p)).points, dtype=float)
-            return pts if len(pts) else np.zeros((0, 3))
+            # an empty cloud is a valid record entry: keep open3d's "no vertex" warning quiet
+            with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+                pts = np.asarray(o3d.io.read_point_cloud(str(p)).points, dtype=float)
+            return pts.reshape(-1, 3)
 
         return self._load(rel, read)
 
