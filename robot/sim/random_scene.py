@@ -89,7 +89,7 @@ def generate(seed: int) -> Scene:
         "name": f"random_{seed}",
         "description": f"Random scene of seed {seed}.",
         "seed": int(seed),
-        "plane": {**_PLANE, "rpy_deg": [round(tilt, 2), 0.0, 90.0]},
+        "plane": {**_PLANE, "rpy_deg": [-round(tilt, 2), 0.0, 90.0]},
         "cables": [_cable(rng, i, half) for i in range(int(rng.integers(1, 4)))],
     }
     world = World.from_scene(scene_from_dict(data))

@@ -139,6 +139,8 @@ class Renderer:
         )
         dirs_cam = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1).astype(np.float32)
         self._dir_norm = np.linalg.norm(dirs_cam, axis=-1).astype(np.float32)
+        self._xn = ((np.arange(self.width) - cx) / fx).astype(np.float32)
+        self._yn = ((np.arange(self.height) - cy) / fy).astype(np.float32)
         table_rng = np.random.default_rng([self.seed, 11])
         n = self.width * self.height
         self._colour_table = table_rng.standard_normal(6 * n, dtype=np.float32)
@@ -208,8 +210,7 @@ class Renderer:
         instances = self._instance_lut[gid]
         dirs = rays[..., 3:]
         normals, n_dot_d = self._normals(hit, gid, classes, dirs)
-        points = rays[..., :3] + dirs * z[..., None]
-        rgb_f, glare_w = self._shade(gid, classes, normals, points)
+        rgb_f, glare_w = self._shade(gid, classes, normals, z, world_T_camera, rays)
         glare = glare_w > 0.5
         rgb = self._add_colour_noise(rgb_f, rng)
         depth = self._depth(z, valid, n_dot_d, rgb_f, glare, rng)
@@ -243,7 +244,34 @@ class Renderer:
         np.negative(normals, out=normals, where=(n_dot_d > 0)[..., None])
         return normals, np.abs(n_dot_d, out=n_dot_d)
 
-    def _shade(self, gid, classes, normals, points) -> tuple[np.ndarray, np.ndarray]:
+    def _plane_texture(self, z: np.ndarray, world_T_camera: np.ndarray) -> np.ndarray:
+        """Texture factor at every pixel's hit, as if it were on the plane (H, W) float32.
+
+        The hit's plane coordinates are ``c + z * (M @ [x_n, y_n, 1])`` with the
+        normalised pixel coordinates ``x_n, y_n``, so no 3-D points are formed.
+        """
+        T = np.asarray(world_T_camera, dtype=float)
+        P = self.world.world_T_plane
+        M = P[:3, :2].T @ T[:3, :3]  # (2, 3): camera-frame ray -> plane (u, v) per unit z
+        c = P[:3, :2].T @ (T[:3, 3] - P[:3, 3])
+        half = self.world.plane_size / 2
+        inv_res = 1.0 / self._tex_res
+        maps = []
+        for k in range(2):
+            slope = (
+                np.float32(M[k, 0]) * self._xn[None, :]
+                + np.float32(M[k, 1]) * self._yn[:, None]
+                + np.float32(M[k, 2])
+            )
+            slope *= z
+            slope += np.float32(c[k] + half[k])
+            slope *= np.float32(inv_res)
+            maps.append(slope)
+        return cv2.remap(
+            self._texture, maps[1], maps[0], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+
+    def _shade(self, gid, classes, normals, z, world_T_camera, rays):
         light = np.asarray(self.lighting.direction, np.float32)
         light /= np.linalg.norm(light)
         shade = normals.reshape(-1, 3) @ light
@@ -252,16 +280,7 @@ class Renderer:
         shade += np.float32(self.lighting.ambient)
         shade = shade.reshape(classes.shape)
         # procedural texture of the support plane, looked up at every hit's plane coordinates
-        R = self.world.world_T_plane[:3, :3].astype(np.float32)
-        t = self.world.world_T_plane[:3, 3].astype(np.float32)
-        half = (self.world.plane_size / 2).astype(np.float32)
-        uv = (points.reshape(-1, 3) - t) @ R[:, :2]
-        inv_res = np.float32(1 / self._tex_res)
-        rows = ((uv[:, 0] + half[0]) * inv_res).reshape(classes.shape)
-        cols = ((uv[:, 1] + half[1]) * inv_res).reshape(classes.shape)
-        tex = cv2.remap(
-            self._texture, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-        )
+        tex = self._plane_texture(z, world_T_camera)
         np.copyto(tex, np.float32(1.0), where=classes != CLASS_PLANE)
         shade *= tex
         rgb = self._albedo_lut[gid]
@@ -269,7 +288,8 @@ class Renderer:
         glare_w = np.zeros(classes.shape, np.float32)
         cable = classes == CLASS_CABLE
         if self.world.glare and cable.any():
-            w = self.glare_weight(points[cable])
+            points = rays[cable][:, :3] + rays[cable][:, 3:] * z[cable][:, None]
+            w = self.glare_weight(points)
             glare_w[cable] = w
             n = self.world.plane_normal
             plane_rgb = self._albedo_lut[self._plane_gid] * (

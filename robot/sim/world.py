@@ -8,8 +8,8 @@ parts of one cable more than ``max(5 cm, 8 r)`` apart along it) come closer
 in the plane than ``r1 + r2``, the *upper* one (the later cable, or the later
 part of the same cable) is lifted by a raised-cosine bump so that it rests on
 the lower one: at the crossing its centre sits ``r1 + r2`` above the lower
-centre, and the bump's half-width is ``2.5 (r1 + r2) / sin(angle)`` clipped to
-2-10 cm. A non-penetration pass then raises any sample still closer than
+centre, and the bump's half-width is ``1.5 (r1 + r2) / sin(angle)`` clipped to
+2-6 cm. A non-penetration pass then raises any sample still closer than
 ``r1 + r2`` to a lower sample, so the geometry is physically consistent.
 """
 
@@ -191,7 +191,7 @@ class _CrossingSolver:
                 cu, cl = int(ui[k]), int(li[k])
                 tu, tl = self.tangents[upper][cu], self.tangents[lower][cl]
                 sin_a = abs(float(tu[0] * tl[1] - tu[1] * tl[0]))
-                half_width = float(np.clip(2.5 * reach / max(sin_a, 1e-3), 0.02, 0.10))
+                half_width = float(np.clip(1.5 * reach / max(sin_a, 1e-3), 0.02, 0.06))
                 peak = float(required.max())
                 lift = peak - ru
                 x = (self.arcs[upper] - self.arcs[upper][cu]) / half_width

@@ -4,7 +4,7 @@ description: 'CS1 (ii): the cable of cs1_clear with a cloth sheet over its self-
 seed: 102
 plane:
   center: [0.42, 0.0, 0.1]
-  rpy_deg: [20.0, 0.0, 90.0]
+  rpy_deg: [-20.0, 0.0, 90.0]   # inclined toward the arm (the far edge is higher)
   size: [0.4, 0.3]
   color: [196, 178, 150]
 cables:

@@ -151,3 +151,28 @@ def test_background_and_bad_pose():
     assert (out.classes == CLASS_BACKGROUND).any()  # the table around the plane
     with pytest.raises(ValueError, match="world_T_camera"):
         r.render(np.eye(3))
+
+
+def test_plane_texture_is_fixed_to_the_plane():
+    """The same plane point has the same colour seen from two camera poses."""
+    scene = load_scene("cs2_clear")
+    world = World.from_scene(scene)
+    r = Renderer(world)
+    T1 = scene.camera.world_T_camera
+    T2 = T1.copy()
+    T2[:3, 3] += [0.03, -0.04, 0.02]
+    a, b = r.render(T1), r.render(T2)
+    points = world.from_plane(np.array([[u, v, 0.0] for u in (-0.1, 0.05) for v in (0.0, 0.12)]))
+    diffs = []
+    for p in points:
+        pix = []
+        for T in (T1, T2):
+            pc = (p - T[:3, 3]) @ T[:3, :3]
+            pix.append(np.rint(r.K[:2, :2] @ (pc[:2] / pc[2]) + r.K[:2, 2]).astype(int))
+        ca = a.rgb[pix[0][1] - 1 : pix[0][1] + 2, pix[0][0] - 1 : pix[0][0] + 2].mean((0, 1))
+        cb = b.rgb[pix[1][1] - 1 : pix[1][1] + 2, pix[1][0] - 1 : pix[1][0] + 2].mean((0, 1))
+        assert a.classes[pix[0][1], pix[0][0]] == CLASS_PLANE
+        diffs.append(np.abs(ca - cb).max())
+    assert max(diffs) < 4.0  # noise only (sigma 2 / 3 after averaging 9 px)
+    # and the texture does vary across the plane
+    assert np.ptp(a.rgb[a.classes == CLASS_PLANE][:, 0]) > 15

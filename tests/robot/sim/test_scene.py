@@ -69,9 +69,17 @@ def test_crossing_is_lifted_without_interpenetration():
             s = up.arc_length
             gap[np.abs(s[:, None] - s[None]) < 0.05] = np.inf
         assert gap.min() >= up.radius + lo.radius - 1e-4
-    # away from crossings cables lie on the plane
+    # farther than a bump's reach (6 cm) from every crossing, cables lie on the plane
+    far_total = 0
     for cable in world.cables:
-        assert np.median(cable.plane_uvw[:, 2]) == pytest.approx(cable.radius)
+        near = np.zeros(len(cable.centerline), bool)
+        for x in world.crossings:
+            if x.upper == cable.index:
+                s0 = cable.arc_length[x.upper_sample]
+                near |= np.abs(cable.arc_length - s0) < 0.065
+        far_total += (~near).sum()
+        assert np.allclose(cable.plane_uvw[~near, 2], cable.radius)
+    assert far_total > 300
 
 
 def test_crossing_lift_is_smooth():
