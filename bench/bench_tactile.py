@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
 import sys
 import time
 
@@ -37,7 +38,12 @@ def _script(rows: int, cols: int) -> list[np.ndarray]:
     return [np.full((rows, cols), (BASE + k) * VOLTS_PER_COUNT) for k in ramp]
 
 
-def _serve(conn, rows: int, cols: int) -> None:
+def _serve(conn, rows: int, cols: int, realtime: bool) -> None:
+    if realtime:  # the emulator stands in for hardware, which does not share the CPU
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        except (OSError, AttributeError):
+            pass
     with SUNTouchEmulator(rows, cols, source=_script(rows, cols)) as emu:
         conn.send(emu.path)
         conn.recv()  # wait for "stop"
@@ -56,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rows", type=int, default=6)
     ap.add_argument("--cols", type=int, default=2)
     ap.add_argument("--in-process", action="store_true", help="emulator in this process")
+    ap.add_argument("--realtime", action="store_true",
+                    help="run the emulator process SCHED_FIFO (as a device would not share the "
+                         "CPU); needs the privilege, ignored without it")
     args = ap.parse_args(argv)
 
     emu = child = parent = None
@@ -65,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         parent, child_conn = mp.Pipe()
         child = mp.get_context("spawn").Process(
-            target=_serve, args=(child_conn, args.rows, args.cols), daemon=True
+            target=_serve, args=(child_conn, args.rows, args.cols, args.realtime), daemon=True
         )
         child.start()
         path = parent.recv()
@@ -99,12 +108,15 @@ def main(argv: list[str] | None = None) -> int:
         "rate_hz": round((s1.frames - s0.frames) / elapsed, 1),
         "timeouts": s1.timeouts - s0.timeouts,
         "garbage": s1.garbage - s0.garbage,
+        "stray_flushes": s1.stray_flushes - s0.stray_flushes,
         "glitches": s1.glitches - s0.glitches,
         "skipped_polls": s1.skipped_polls - s0.skipped_polls,
         "errors": s1.errors - s0.errors,
         "lost_polls": lost,
         "sequence_gaps": gaps,
-        "emulator": "in-process" if args.in_process else "child process",
+        "emulator": "in-process" if args.in_process else (
+            "child process, SCHED_FIFO" if args.realtime else "child process"),
+        "load_average_1min": round(os.getloadavg()[0], 2),
     }
     print(json.dumps(result))
     ok = result["rate_hz"] >= 0.95 * args.rate and lost == 0 and gaps == 0

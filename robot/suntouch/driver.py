@@ -4,9 +4,12 @@ Each poll writes ``a`` and reads ``rows * cols * 2`` bytes with a per-frame
 deadline. What can go wrong on a USB serial link, and what the reader does:
 
 * a short read (deadline passed)   -> counted in ``timeouts``, input flushed;
-* stray bytes before a poll or left
-  after a full answer (garbage,
-  a late answer)                   -> frame dropped, counted in ``garbage``, flushed;
+* bytes left after a full answer
+  (garbage, a misaligned frame)    -> frame dropped, counted in ``garbage``, flushed;
+  when they are whole frames (a late answer to a timed-out poll came first)
+  the last frame, the answer to this poll, is kept and ``stray_flushes`` counted;
+* bytes waiting before a poll (the
+  late answer to a timed-out poll) -> flushed, counted in ``stray_flushes``;
 * a taxel jumping > 0.05 V         -> sample dropped, counted in ``glitches``;
 * ``SerialException``/``OSError``
   (unplug)                         -> port closed, ``latest()`` reports
@@ -48,7 +51,8 @@ class SUNTouchStats:
     polls: int = 0  # poll bytes written
     frames: int = 0  # frames accepted into the ring buffer (or the bias)
     timeouts: int = 0  # short reads at the frame deadline
-    garbage: int = 0  # frames dropped because stray bytes surrounded them
+    garbage: int = 0  # frames dropped because stray bytes followed them
+    stray_flushes: int = 0  # bytes found waiting before a poll (late answer, noise): flushed
     glitches: int = 0  # samples dropped by the glitch filter
     skipped_polls: int = 0  # schedule slots missed because the loop ran late
     disconnects: int = 0
@@ -303,7 +307,7 @@ class SUNTouchDriver:
             self._bias_started = self._bias_requested
         if ser.in_waiting:
             ser.reset_input_buffer()
-            self._stats.garbage += 1
+            self._stats.stray_flushes += 1
         ser.write(POLL)
         self._stats.polls += 1
         payload = ser.read(self.frame_bytes)
@@ -311,10 +315,16 @@ class SUNTouchDriver:
             self._stats.timeouts += 1
             ser.reset_input_buffer()
             return
-        if ser.in_waiting:
-            self._stats.garbage += 1
-            ser.reset_input_buffer()
-            return
+        extra = ser.in_waiting
+        if extra:
+            if extra % self.frame_bytes:
+                self._stats.garbage += 1
+                ser.reset_input_buffer()
+                return
+            # whole frames queued behind: the late answer to a timed-out poll came first;
+            # the newest answer is the last frame on the line
+            payload = ser.read(extra)[-self.frame_bytes :]
+            self._stats.stray_flushes += 1
         raw = (np.frombuffer(payload, dtype="<u2") & COUNT_MASK).reshape(self.rows, self.cols)
         raw = raw * VOLTS_PER_COUNT
         t = self._clock.now()
