@@ -79,11 +79,13 @@ def safety_envelope(cfg: CellConfig, kin: SIA5F) -> SafetyEnvelope:
         joint_upper=kin.upper,
         joint_margin=math.radians(s.joint_margin_deg),
         velocity_scaling=s.velocity_scaling,
+        max_pad_deformation=s.max_pad_deformation_m,
     )
 
 
 def build_sim_cell(cfg: CellConfig, scene_name_or_path: str | Path, seed: int) -> Cell:
     """The simulated cell for a scene: world, renderer, contact model, arm, sensors."""
+    from robot.sim.arm import SimArm
     from robot.sim.calibration_error import perturb_transform
     from robot.sim.camera import SimCamera
     from robot.sim.contact import ContactModel, PadGeometry
@@ -94,23 +96,21 @@ def build_sim_cell(cfg: CellConfig, scene_name_or_path: str | Path, seed: int) -
 
     scene = load_scene(scene_name_or_path)
     world = World.from_scene(scene)
-    rng = np.random.default_rng(seed)
     told = tool_frames(cfg)
     err_m = cfg.sim.calibration_error_m
     err_rad = math.radians(cfg.sim.calibration_error_deg)
     # The simulator's truth is the told mount moved by the calibration error.
+    rng = np.random.default_rng([seed, 101])
     true = {k: perturb_transform(T, err_m, err_rad, rng) for k, T in told.items()}
 
     kin_told = SIA5F(tool_frames=told)
     kin_true = SIA5F(tool_frames=true)
     clock = VirtualClock(step_s=cfg.arm.control_period_s)
-    renderer = Renderer(world, width=cfg.camera.width, height=cfg.camera.height, seed=seed)
+    renderer = Renderer(world, width=cfg.camera.width, height=cfg.camera.height,
+                        seed=scene.seed + seed)
     camera_home = scene.camera.world_T_camera
     q_home = home_configuration(kin_true, camera_home, cfg)
-
-    from robot.sim.arm import SimArm
-
-    arm = SimArm(kin_true, clock, q_home)
+    arm = SimArm(kin_told, clock, q_home, tool_frames_true=true)
     camera = SimCamera(
         renderer,
         pose_source=lambda: arm.true_frame_pose("camera"),
@@ -139,57 +139,71 @@ def home_configuration(kin: SIA5F, world_T_camera: np.ndarray, cfg: CellConfig) 
     return res.q
 
 
+def _tactile_calibration(cfg: CellConfig) -> tuple[np.ndarray, np.ndarray]:
+    cal = cfg.calibration.tactile
+    rows, cols = cfg.tactile.rows, cfg.tactile.cols
+    gain = _taxel_array(cal.gain_m_per_V, rows * cols, "gain_m_per_V").reshape(rows, cols)
+    offset = _taxel_array(cal.offset_m, rows * cols, "offset_m").reshape(rows, cols)
+    return gain, offset
+
+
+def _driver(cfg: CellConfig, port: str, clock: Clock | None = None):
+    from robot.suntouch import SUNTouchDriver
+
+    gain, offset = _tactile_calibration(cfg)
+    t = cfg.tactile
+    return SUNTouchDriver(port=port, baudrate=t.baud, rows=t.rows, cols=t.cols,
+                          rate_hz=t.poll_rate_hz, frame_timeout_s=t.frame_timeout_s,
+                          glitch_threshold_v=t.glitch_threshold_v, gain_m_per_v=gain,
+                          offset_m=offset, clock=clock)
+
+
 def _sim_tactile(cfg: CellConfig, contact: Any, pad_pose, clock: Clock, seed: int):
     """The simulated tactile sensor: in-process (`sim`) or the real driver over a pty."""
-    cal = cfg.calibration.tactile
-    n = cfg.tactile.rows * cfg.tactile.cols
-    gain = _taxel_array(cal.gain_m_per_V, n, "gain_m_per_V").reshape(cfg.tactile.rows,
-                                                                     cfg.tactile.cols)
-    offset = _taxel_array(cal.offset_m, n, "offset_m").reshape(cfg.tactile.rows, cfg.tactile.cols)
+    gain, offset = _tactile_calibration(cfg)
     if cfg.tactile.backend == "sim":
         from robot.sim.tactile import SimTactileSensor
 
-        return SimTactileSensor(contact, pad_pose, clock, gain_m_per_V=gain, offset_m=offset,
+        return SimTactileSensor(contact, pad_pose, clock, gain_m_per_v=gain, offset_m=offset,
+                                rate_hz=cfg.tactile.poll_rate_hz,
+                                glitch_threshold_v=cfg.tactile.glitch_threshold_v,
                                 seed=seed), []
     if cfg.tactile.backend == "emulated-serial":
-        from robot.sim.suntouch_emulator import SunTouchEmulator
-        from robot.suntouch import SunTouchDriver
+        from robot.sim.suntouch_emulator import SUNTouchEmulator, contact_source
 
-        rng = np.random.default_rng(seed)
-        emulator = SunTouchEmulator(rows=cfg.tactile.rows, cols=cfg.tactile.cols,
-                                    source=lambda: contact.volts(contact.deformation(pad_pose()),
-                                                                 rng))
-        emulator.start()
-        driver = SunTouchDriver(port=emulator.device_path, baud=cfg.tactile.baud,
-                                rows=cfg.tactile.rows, cols=cfg.tactile.cols,
-                                poll_rate_hz=cfg.tactile.poll_rate_hz,
-                                gain_m_per_V=gain, offset_m=offset)
-        return driver, [emulator]
+        emulator = SUNTouchEmulator(rows=cfg.tactile.rows, cols=cfg.tactile.cols,
+                                    source=contact_source(contact, pad_pose, seed), seed=seed)
+        path = emulator.start()
+        return _driver(cfg, path), [_Stopper(emulator)]
     raise ValueError(f"tactile.backend {cfg.tactile.backend!r} is not a simulated backend")
+
+
+class _Stopper:
+    """Adapts an object with ``stop()`` to the ``close()`` the cell calls."""
+
+    def __init__(self, obj: Any) -> None:
+        self._obj = obj
+
+    def close(self) -> None:
+        self._obj.stop()
 
 
 def build_real_cell(cfg: CellConfig) -> Cell:
     """The real cell: MotoROS arm, RealSense camera, SUNTouch pad."""
     from robot.motoros.client import MotorosArm
     from robot.realsense import RealSenseCamera
-    from robot.suntouch import SunTouchDriver
 
     kin = SIA5F(tool_frames=tool_frames(cfg))
     clock = WallClock()
     arm = MotorosArm(host=cfg.arm.host, motion_port=cfg.arm.motion_port,
                      state_port=cfg.arm.state_port, byte_order=cfg.arm.byte_order,
                      connect_timeout_s=cfg.arm.connect_timeout_s)
-    camera = RealSenseCamera(width=cfg.camera.width, height=cfg.camera.height,
+    camera = RealSenseCamera(pose_source=lambda: kin.fk(arm.joint_positions(), "camera"),
+                             clock=clock, width=cfg.camera.width, height=cfg.camera.height,
                              depth_width=cfg.camera.depth_width,
                              depth_height=cfg.camera.depth_height, fps=cfg.camera.fps,
-                             serial=cfg.camera.serial, warmup_frames=cfg.camera.warmup_frames,
-                             pose_source=lambda: kin.fk(arm.joint_positions(), "camera"))
-    cal = cfg.calibration.tactile
-    n = cfg.tactile.rows * cfg.tactile.cols
-    tactile = SunTouchDriver(port=cfg.tactile.port, baud=cfg.tactile.baud, rows=cfg.tactile.rows,
-                             cols=cfg.tactile.cols, poll_rate_hz=cfg.tactile.poll_rate_hz,
-                             gain_m_per_V=_taxel_array(cal.gain_m_per_V, n, "gain_m_per_V"),
-                             offset_m=_taxel_array(cal.offset_m, n, "offset_m"))
+                             serial=cfg.camera.serial, warmup_frames=cfg.camera.warmup_frames)
+    tactile = _driver(cfg, cfg.tactile.port)
     motion = MotionController(arm, kin, safety_envelope(cfg, kin), clock, tactile,
                               acceleration_limit=cfg.arm.acceleration_limit,
                               jerk_limit=cfg.arm.jerk_limit,

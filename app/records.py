@@ -180,8 +180,12 @@ class RunRecord:
         import open3d as o3d
 
         p = self._file(name if name.endswith(".ply") else f"{name}.ply")
-        pc = o3d.geometry.PointCloud()
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(pts) == 0:  # open3d refuses to write an empty cloud; an empty PLY is valid
+            p.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty double x\n"
+                         "property double y\nproperty double z\nend_header\n")
+            return p
+        pc = o3d.geometry.PointCloud()
         pc.points = o3d.utility.Vector3dVector(pts)
         if colors is not None:
             c = np.asarray(colors, dtype=float).reshape(-1, 3)

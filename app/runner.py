@@ -201,12 +201,13 @@ def exploration_params(cfg: CellConfig):
 
 def make_segmenter(cfg: CellConfig):
     """The configured segmentation backend as ``segment(rgb, depth_m, K, prompt)``."""
-    from perception.segmentation import make_segmenter as _make
+    from perception.segmentation import make_backend
 
     pc = cfg.perception
     if pc.segmentation == "foundation":
-        return _make("foundation", model_dir=pc.model_dir, providers=list(pc.providers))
-    return _make("classical")
+        return make_backend("foundation", model_dir=pc.model_dir,
+                            providers=list(pc.providers)).segment
+    return make_backend("classical").segment
 
 
 class _RecorderAdapter:
@@ -218,7 +219,8 @@ class _RecorderAdapter:
         self._clock = clock
 
     def event(self, kind: str, **fields: Any) -> None:
-        self._r.event(kind, t=self._clock.now(), **fields)
+        fields.setdefault("t", self._clock.now())
+        self._r.event(kind, **fields)
 
     def touch(self, record: dict) -> None:
         self._r.touch(record)
@@ -226,8 +228,9 @@ class _RecorderAdapter:
             self._rerun.log_touch(self._clock.now(), record)
 
     def save_image(self, name: str, array: np.ndarray) -> None:
-        if name.endswith("depth") or name.endswith("depth.png"):
-            self._r.save_depth(name, array)
+        a = np.asarray(array)
+        if a.dtype.kind == "f" and "depth" in Path(name).name:
+            self._r.save_depth(name, a)
         else:
             self._r.save_image(name, array)
 
@@ -246,11 +249,11 @@ class _RecorderAdapter:
 def _tick(tree, cell: Cell, cfg: CellConfig, record: RunRecord,
           on_progress: Callable[[Progress], None] | None) -> tuple[str, str]:
     """Tick until the root finishes; returns (status, reason)."""
-    from trees.visitors import TickLogger
+    from trees.runner import stop_tree
+    from trees.visitors import TickLog
 
     tree.setup(timeout=15.0)
-    logger = TickLogger(record.tick, clock=cell.clock)
-    logger.attach(tree)
+    TickLog(record.tick, clock=cell.clock).attach(tree)
     period = cfg.run.tick_period_s
     max_time = cfg.run.max_robot_time_s
     progress = Progress(tree=tree)
@@ -274,11 +277,11 @@ def _tick(tree, cell: Cell, cfg: CellConfig, record: RunRecord,
             if root == py_trees.common.Status.FAILURE:
                 return "failed", _failure_reason(tree)
             if interrupt.requested:
-                tree.interrupt()
+                stop_tree(tree)
                 _safe_stop(cell, cfg)
                 return "interrupted", "interrupted by the user (SIGINT)"
             if progress.robot_time_s > max_time:
-                tree.interrupt()
+                stop_tree(tree)
                 _safe_stop(cell, cfg)
                 return "failed", f"robot time limit of {max_time} s reached"
             if cell.simulated:
@@ -303,8 +306,8 @@ def _failure_reason(tree) -> str:
     return reason or f"{tree.root.name} failed"
 
 
-def _safe_stop(cell: Cell, cfg: CellConfig) -> None:
-    """Stop the arm; in simulation also lift the pad to the safe height."""
+def _safe_stop(cell: Cell, cfg: CellConfig) -> None:  # noqa: F821
+    """Stop the arm; in simulation also lift the pad straight up by the safe height."""
     try:
         cell.arm.stop()
     except Exception:
@@ -312,11 +315,18 @@ def _safe_stop(cell: Cell, cfg: CellConfig) -> None:
     if not cell.simulated:
         return
     try:
-        cell.motion.retract(cfg.exploration.safe_height_m)
-        for _ in range(100_000):
-            if cell.motion.idle():
+        for _ in range(1000):  # let the jerk-limited stop finish
+            if not getattr(cell.arm, "moving", lambda: False)():
                 break
             cell.clock.advance(cfg.run.tick_period_s)
+        pose = cell.kinematics.fk(cell.arm.joint_positions(), "pad")
+        pose[:3, 3] += np.array([0.0, 0.0, cfg.exploration.safe_height_m])
+        handle = cell.motion.move_linear(pose, "pad")
+        for _ in range(10_000):
+            if handle.done():
+                break
+            cell.clock.advance(cfg.run.tick_period_s)
+        log.info("after the interrupt the pad retracted: %s", handle.result().status)
     except Exception:
         log.exception("retract after interrupt failed")
 

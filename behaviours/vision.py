@@ -31,9 +31,11 @@ class AcquireImage(Leaf):
         rec = self.backends.recorder
         rec.save_image("frames/rgb.png", frame.rgb)
         rec.save_image("frames/depth.png", np.round(frame.depth_m * 1000.0).astype(np.uint16))
-        rec.save_json("frames/intrinsics.json", {"K": np.asarray(frame.K).tolist()})
-        rec.save_json("frames/camera_pose.json",
-                      {"world_T_camera": np.asarray(frame.camera_pose).tolist()})
+        K = np.asarray(frame.K, dtype=float)
+        h, w = frame.rgb.shape[:2]
+        rec.save_json("frames/intrinsics.json", {
+            "fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "width": w, "height": h})
+        rec.save_json("frames/camera_pose.json", np.asarray(frame.camera_pose).tolist())
         self._set_output("frame", frame)
         return Status.SUCCESS
 

@@ -43,7 +43,7 @@ tactile:
   pitch_m: 0.004
 
 calibration:
-  flange_T_camera: {xyz: [-0.03, 0.0, 0.05], rpy_deg: [90.0, 0.0, 90.0]}   # optical z along the approach
+  flange_T_camera: {xyz: [-0.03, 0.0, 0.05], rpy_deg: [-90.0, 0.0, -90.0]}   # optical z along the approach
   flange_T_pad: {xyz: [0.085, 0.0, 0.0], rpy_deg: [-90.0, 0.0, 90.0]}      # face 8.5 cm out, z back to the flange
   tactile: {gain_m_per_V: 0.002, offset_m: 0.0}
 

@@ -125,3 +125,13 @@ def test_overrides_are_validated():
     assert paper.digest() != cfg.digest()
     with pytest.raises(ConfigError, match="parameters.t_H"):
         cfg.with_overrides(parameters={"t_H": -1})
+
+
+def test_sim_config_carries_the_simulated_mount():
+    """The default calibration is the simulated cell's nominal mount (no drift between them)."""
+    from robot.sim.arm import NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES
+
+    cal = load_config(SIM).calibration
+    assert np.allclose(cal.flange_T_camera.matrix(), NOMINAL_TOOL_FRAMES["camera"], atol=1e-9)
+    assert np.allclose(cal.flange_T_pad.matrix(), NOMINAL_TOOL_FRAMES["pad"], atol=1e-9)
+    assert np.allclose(load_config(SIM).arm.home_q, NOMINAL_Q_HOME, atol=1e-5)
