@@ -53,6 +53,7 @@ class SafetyEnvelope:
         max_pad_deformation: float | None = None,
         checked_frames: Sequence[str] = ("pad", "flange"),
         depth_frame: str = "pad",
+        tolerance_m: float = 1e-4,
     ) -> None:
         self.workspace_min = np.asarray(workspace_min, dtype=float)
         self.workspace_max = np.asarray(workspace_max, dtype=float)
@@ -77,6 +78,7 @@ class SafetyEnvelope:
         self.max_pad_deformation = max_pad_deformation
         self.checked_frames = tuple(checked_frames)
         self.depth_frame = depth_frame
+        self.tolerance_m = float(tolerance_m)  # slack of the box and depth limits (IK accuracy)
         self._joint_lower = None if joint_lower is None else np.asarray(joint_lower, float)
         self._joint_upper = None if joint_upper is None else np.asarray(joint_upper, float)
         self.plane_point: np.ndarray | None = None
@@ -137,7 +139,8 @@ class SafetyEnvelope:
             )
         for frame in self.checked_frames:
             p = k.fk(q, frame)[:3, 3]
-            out = np.flatnonzero((p < self.workspace_min) | (p > self.workspace_max))
+            tol = self.tolerance_m
+            out = np.flatnonzero((p < self.workspace_min - tol) | (p > self.workspace_max + tol))
             if len(out):
                 a = int(out[0])
                 axis = "xyz"[a]
@@ -149,7 +152,7 @@ class SafetyEnvelope:
         if self.plane_point is not None and self.plane_normal is not None:
             p = k.fk(q, self.depth_frame)[:3, 3]
             height = float(self.plane_normal @ (p - self.plane_point))
-            if height < -self.max_depth_below_plane:
+            if height < -self.max_depth_below_plane - self.tolerance_m:
                 raise SafetyError(
                     "max_depth_below_plane",
                     f"{self.depth_frame} would be {-height * 1e3:.2f} mm below the support "

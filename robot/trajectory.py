@@ -244,7 +244,29 @@ class TrajectoryPlanner:
         inp.max_acceleration = [max(amax, abs(sigma_ddot))]
         inp.max_jerk = [jmax * self.limits.stop_jerk_factor]
         traj = self._calculate(inp, 1)
-        return self._line_from_sigma(plan.line, q, traj, plan.sigma_limits)
+        stop = self._line_from_sigma(plan.line, q, traj, plan.sigma_limits)
+        if stop.sigma[-1] > plan.sigma[-1] + 1e-9 or np.min(stop.sigma_dot) < -1e-9:
+            # never past the end of the checked plan, never backwards (a stop from a hard
+            # deceleration can swing the velocity negative): the plan's own braking is the stop
+            return self._remainder(plan, t)
+        return stop
+
+    @staticmethod
+    def _remainder(plan: LinePlan, t: float) -> LinePlan:
+        i = int(np.clip(np.searchsorted(plan.trajectory.times, t, side="right") - 1, 0, None))
+        tr = plan.trajectory
+        acc = None if tr.accelerations is None else tr.accelerations[i:].copy()
+        jt = JointTrajectory(
+            tr.times[i:] - tr.times[i], tr.positions[i:].copy(), tr.velocities[i:].copy(), acc
+        )
+        return LinePlan(
+            jt,
+            plan.line,
+            plan.sigma[i:].copy(),
+            plan.sigma_dot[i:].copy(),
+            plan.sigma_ddot[i:].copy(),
+            plan.sigma_limits,
+        )
 
     # -- checks ---------------------------------------------------------------------------
     def check(self, traj: JointTrajectory, tolerance: float = 1e-6) -> None:

@@ -142,3 +142,22 @@ def test_bad_limits_are_rejected_with_the_name() -> None:
         MotionLimits(velocity_scaling=0.0)
     with pytest.raises(ValueError, match="MotionLimits.jerk"):
         MotionLimits(jerk=(30.0,) * 6)
+
+
+def test_stop_near_the_end_never_goes_past_the_plan() -> None:
+    plan = PLANNER.line(NOMINAL_Q_HOME, _line_goal(np.array([0, 0, -0.01])), "pad", 0.02)
+    for t in np.arange(plan.trajectory.duration - 0.1, plan.trajectory.duration, 0.005):
+        stop = PLANNER.stop_along(plan, t)
+        assert stop.sigma[-1] <= plan.sigma[-1] + 1e-12
+        assert stop.sigma[0] == pytest.approx(plan.state_at(t)[0])
+        assert stop.sigma_dot[-1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_softer_stop_than_the_plan_falls_back_to_the_plans_own_braking() -> None:
+    soft = TrajectoryPlanner(ARM, MotionLimits(velocity_scaling=0.5, stop_jerk_factor=0.25))
+    plan = soft.line(NOMINAL_Q_HOME, _line_goal(np.array([0, 0, -0.01])), "pad", 0.02)
+    t = plan.trajectory.duration - 0.05
+    stop = soft.stop_along(plan, t)
+    assert stop.sigma[-1] == pytest.approx(plan.sigma[-1], abs=1e-12)
+    np.testing.assert_allclose(stop.trajectory.positions[-1], plan.trajectory.positions[-1])
+    assert stop.trajectory.duration == pytest.approx(0.05, abs=1.5e-3)
