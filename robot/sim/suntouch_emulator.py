@@ -12,8 +12,8 @@ points at the current pty slave, so after :meth:`disconnect` +
 :meth:`reconnect` (a new pty, like a re-enumerated USB adapter) the driver
 finds the device again by the same path.
 
-Fault injection: :meth:`inject_garbage`, :meth:`short_frame`, :meth:`stall`,
-:meth:`disconnect`, :meth:`reconnect`.
+Fault injection: :meth:`inject_garbage`, :meth:`short_frame`, :meth:`delay`
+(a late answer), :meth:`stall` (no answers), :meth:`disconnect`, :meth:`reconnect`.
 """
 
 from __future__ import annotations
@@ -70,6 +70,7 @@ class SUNTouchEmulator:
         self._garbage = 0
         self._short: int | None = None
         self._stall_until = 0.0
+        self._delay = 0.0
         self.polls = 0
         self.frames_sent = 0
         self.ignored_polls = 0  # polls dropped while stalled
@@ -142,6 +143,11 @@ class SUNTouchEmulator:
             raise ValueError(f"short_frame n_bytes must be in [0, {self.frame_bytes}), got {n}")
         with self._lock:
             self._short = n
+
+    def delay(self, seconds: float) -> None:
+        """Hiccup: wait ``seconds`` before answering, then answer every poll queued meanwhile."""
+        with self._lock:
+            self._delay = float(seconds)
 
     def stall(self, seconds: float) -> None:
         """Ignore every poll for ``seconds`` (a hung sensor)."""
@@ -242,6 +248,9 @@ class SUNTouchEmulator:
                 continue  # closed under us by disconnect()
             if not ready:
                 continue
+            if self._delay:
+                delay, self._delay = self._delay, 0.0
+                self._stop.wait(delay)
             with self._lock:
                 if self._master != fd:
                     continue

@@ -96,6 +96,19 @@ def test_garbage_and_short_frames_are_counted_and_never_reach_the_caller(link):
     assert isinstance(drv.latest(), TactileFrame)
 
 
+def test_late_answers_time_out_and_never_misalign_frames(link):
+    emu, drv = link
+    before = drv.stats()
+    for _ in range(5):
+        emu.delay(0.012)  # longer than the 5 ms deadline, then every queued poll is answered
+        time.sleep(0.04)
+    after = drv.stats()
+    assert after.timeouts - before.timeouts >= 5
+    assert after.frames - before.frames > 100
+    ks = [_index(f) for f in drv.frames_since(-1.0)]  # exact maps only
+    assert all(b > a for a, b in zip(ks, ks[1:], strict=False))
+
+
 def test_glitch_is_dropped_and_counted():
     spiky = _script(200)
     spiky[150] = spiky[150].copy()

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robot.suntouch import (
     BiasEstimator,
@@ -103,3 +105,24 @@ def test_chain_outputs_nothing_until_bias_then_bias_free_volts():
     np.testing.assert_allclose(chain.deformation_m, [[0.0005], [0.0]])
     with pytest.raises(ValueError, match=r"\(2, 1\)"):
         chain.process(np.zeros((6, 2)))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(1, 8).flatmap(
+        lambda r: st.integers(1, 8).flatmap(
+            lambda c: st.tuples(
+                st.lists(st.integers(0, 4095), min_size=r * c, max_size=r * c),
+                st.lists(st.integers(0, 15), min_size=r * c, max_size=r * c),
+                st.just((r, c)),
+            )
+        )
+    )
+)
+def test_any_frame_round_trips_whatever_the_upper_nibbles(data):
+    counts, nibbles, (rows, cols) = data
+    c = np.array(counts).reshape(rows, cols)
+    payload = encode_counts(c, np.array(nibbles).reshape(rows, cols))
+    assert len(payload) == frame_size(rows, cols)
+    np.testing.assert_array_equal(decode_counts(payload, rows, cols), c)
+    np.testing.assert_array_equal(volts_to_counts(counts_to_volts(c)), c)

@@ -77,6 +77,15 @@ def test_short_frame_garbage_and_stall(emulator, port):
     assert len(_poll(port)) == 24
 
 
+def test_delay_answers_late_then_catches_up(emulator, port):
+    emulator.delay(0.1)
+    port.timeout = 0.02
+    assert _poll(port) == b""  # not within the deadline
+    port.write(b"a")  # a second poll while the pad hiccups
+    port.timeout = 0.5
+    assert len(port.read(48)) == 48  # both answered once it is back
+
+
 def test_disconnect_breaks_the_link_and_reconnect_serves_the_same_path(emulator, port):
     old = emulator.device
     emulator.disconnect()
