@@ -205,3 +205,39 @@ def mask_iou(pred: np.ndarray, truth: np.ndarray, tolerance_px: int = 2) -> floa
     fn = int(t.sum()) - hit_t
     tp = 0.5 * (hit_p + hit_t)
     return float(tp / (tp + fp + fn))
+
+
+def hidden_runs(hidden: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) sample index of each run of True in ``hidden``."""
+    h = np.asarray(hidden, dtype=bool)
+    if not h.any():
+        return []
+    edges = np.diff(np.concatenate([[0], h.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def hidden_part_report(endpoints: np.ndarray, recon: list[np.ndarray], centerline: np.ndarray,
+                       hidden: np.ndarray, covered_tol_m: float = 0.003,
+                       covered_fraction: float = 0.9) -> list[dict]:
+    """Per hidden part of one true cable: whether vision reconstructed it anyway
+    (``covered``: at least ``covered_fraction`` of it within ``covered_tol_m`` of
+    the reconstruction) and the distance from each side where the cable
+    disappears (the visible sample next to the run) to the nearest endpoint."""
+    pts = np.asarray(centerline, dtype=np.float64)
+    e = np.asarray(endpoints, dtype=np.float64).reshape(-1, 3)
+    rec = [np.asarray(r, dtype=np.float64).reshape(-1, 3) for r in recon]
+    rec = [r for r in rec if r.shape[0]]
+    out = []
+    for first, last in hidden_runs(hidden):
+        part = pts[first:last + 1]
+        if rec:
+            d = np.min([point_to_polyline(part, r) for r in rec], axis=0)
+            covered = bool(np.mean(d <= covered_tol_m) >= covered_fraction)
+        else:
+            covered = False
+        sides = [pts[i] for i in (first - 1, last + 1) if 0 <= i < len(pts)]
+        errs = [float(np.linalg.norm(e - s, axis=1).min()) if e.shape[0] else float("inf")
+                for s in sides]
+        out.append({"first": first, "last": last, "covered": covered, "side_errors_m": errs})
+    return out

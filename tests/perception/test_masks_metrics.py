@@ -9,6 +9,8 @@ from perception.masks import NonBinaryMaskWarning, binarize, check_same_shape, p
 from perception.metrics import (
     evaluate_reconstruction,
     gap_endpoint_errors,
+    hidden_part_report,
+    hidden_runs,
     icp_rmse,
     mask_iou,
     point_to_polyline,
@@ -97,3 +99,16 @@ def test_mask_iou_tolerates_two_pixels():
     assert mask_iou(p, t, tolerance_px=0) < 0.7
     far = np.roll(t, 30, axis=0)
     assert mask_iou(far, t) == 0.0
+
+
+def test_hidden_runs_and_hidden_part_report():
+    truth = _arc()
+    hidden = np.zeros(400, bool)
+    hidden[100:150] = True
+    hidden[300:320] = True
+    assert hidden_runs(hidden) == [(100, 149), (300, 319)]
+    recon = [truth[:100], truth[150:]]  # sees the second hidden part, not the first
+    ends = np.vstack([truth[99], truth[150] + [0.004, 0, 0]])
+    rep = hidden_part_report(ends, recon, truth, hidden)
+    assert [r["covered"] for r in rep] == [False, True]
+    np.testing.assert_allclose(rep[0]["side_errors_m"], [0.0, 0.004], atol=1e-9)

@@ -15,7 +15,12 @@ from functools import cache
 import numpy as np
 import pytest
 
-from perception.metrics import evaluate_reconstruction, hidden_boundaries, mask_iou
+from perception.metrics import (
+    evaluate_reconstruction,
+    hidden_boundaries,
+    hidden_part_report,
+    mask_iou,
+)
 from perception.pipeline import PipelineResult, VisualParams, run_visual_pipeline
 
 sim = pytest.importorskip("robot.sim.renderer")
@@ -75,41 +80,21 @@ def test_classical_segmentation_iou(name):
     assert mask_iou(seg.support_mask, frame.classes == CLASS_PLANE) >= 0.95
 
 
-def _hidden_runs(hidden_by: list[str]) -> list[tuple[int, int]]:
-    """(first, last) sample index of each run hidden by an occluder or glare."""
-    h = np.array([r in ("occluder", "glare") for r in hidden_by])
-    runs, i = [], 0
-    while i < len(h):
-        if h[i]:
-            j = i
-            while j + 1 < len(h) and h[j + 1]:
-                j += 1
-            runs.append((i, j))
-            i = j + 1
-        else:
-            i += 1
-    return runs
-
-
 @pytest.mark.parametrize("name", ["cs1_occluded", "cs2_occluded"])
 def test_occluded_scenes_report_an_endpoint_on_each_side_of_each_hidden_part(name):
     _, truth = rendered(name)
     res = perceived(name, "default")
     ends = np.vstack([cr.ordering.endpoints for cr in res.cluster_results])
-    recon = np.vstack([c.spline.samples for c in res.cables])
+    recon = [c.spline.samples for c in res.cables]
     n_checked = 0
     for cable in truth.cables:
-        for first, last in _hidden_runs(cable.hidden_by):
-            part = cable.centerline[first:last + 1]
-            seen = np.linalg.norm(part[:, None] - recon[None, ::5], axis=2).min(axis=1)
-            if np.mean(seen < 0.003) > 0.9:
+        hidden = np.isin(cable.hidden_by, ["occluder", "glare"])
+        for part in hidden_part_report(ends, recon, cable.centerline, hidden):
+            if part["covered"]:
                 continue  # vision reconstructed it anyway (e.g. through glare)
-            sides = [cable.centerline[i] for i in (first - 1, last + 1)
-                     if 0 <= i < len(cable.centerline)]
-            for p in sides:
-                assert np.linalg.norm(ends - p, axis=1).min() <= 0.010, (cable.name, first, last)
-                n_checked += 1
-    assert n_checked >= 2
+            assert max(part["side_errors_m"]) <= 0.010, (cable.name, part)
+            n_checked += len(part["side_errors_m"])
+    assert n_checked >= 4
     # the gaps are reported as gaps: a hidden part splits a cable into linked segments
     assert sum(c.gaps for c in res.cables) >= 1
 
