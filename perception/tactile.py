@@ -34,6 +34,18 @@ and the indicator is the Frobenius norm of the ``(rows, cols)`` matrix ``H``.
 Constants and planes (a tilted pad on the support) vanish exactly under
 every stencil, so the indicator of a plane contact is sensor noise only.
 
+What makes ``t_H = 0.0011 m`` separate a plane from a cable: ``||H||`` grows
+linearly with how hard the pad is pressed. On the simulated pad (pitch 4 mm,
+elastic spread sigma 2 mm, 2 mV noise, 1 % calibration error; cables of
+radius 2-8 mm at +-30 deg, ``bench/tactile_confusion.py``) a cable gives
+``||H||`` of about 0.6-3 x the largest taxel deformation and the bare plane
+about 0.13 x. Read at a 2 mm press of the most compressed taxel, 1000 contacts
+give cable >= 1.26 mm and plane <= 0.27 mm: 100 % correct. At a 1.5 mm press
+98.7 %, at 1 mm 94.8 %, at 0.5 mm 86.7 % (cables fall under t_H). So with the
+paper's t_H the map must be read at ~2 mm (or t_H scaled to ~0.55 x the press).
+A step (the pad half over the support's edge) reads as a cable: the test
+measures curvature, whatever causes it.
+
 Centroid: the deformation above a baseline (the plane's share, estimated as
 the lowest taxel) weights the taxel positions; along x the weighted mean is
 refined to sub-taxel precision by a parabola through the peak row and its
