@@ -140,3 +140,31 @@ def test_far_edge_of_a_042_centred_040_plane_is_out_of_reach(arm: SIA5F) -> None
     r = arm.ik(T, "pad")
     assert not r.ok and r.reason == "out_of_reach"
     assert arm.wrist_distance(T, "pad") > arm.reach_annulus[1]
+
+
+def _face_down_on(normal: np.ndarray) -> np.ndarray:
+    z = normal / np.linalg.norm(normal)
+    x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def test_cables_of_the_built_in_scenes_are_reachable_face_down_any_yaw(arm: SIA5F) -> None:
+    from robot.sim.scene import list_scenes, load_scene
+    from robot.sim.world import World
+
+    failures = []
+    for name in list_scenes():
+        world = World.from_scene(load_scene(name))
+        normal = np.asarray(world.plane_normal, dtype=float)
+        basis = _face_down_on(normal)
+        for cable in world.cables:
+            for p in cable.centerline[::40]:
+                for h in (0.0, 0.02):  # on the plane and at the exploration's safe height
+                    for yaw in np.linspace(-np.pi, np.pi, 6, endpoint=False):
+                        T = np.eye(4)
+                        T[:3, :3] = basis @ Rotation.from_euler("z", yaw).as_matrix()
+                        T[:3, 3] = p + h * normal
+                        if not arm.ik(T, "pad", q_seed=NOMINAL_Q_HOME, restarts=6).ok:
+                            failures.append((name, np.round(p, 3).tolist(), h, round(yaw, 2)))
+    assert not failures, f"unreachable cable points: {failures[:5]}"
