@@ -5,10 +5,11 @@ import pytest
 
 from perception.deprojection import depth_to_camera_points, to_world
 from perception.plane import fit_plane
+from perception.segmentation import segment
 from robot.clock import VirtualClock
 from robot.interfaces import Camera, RGBDFrame
 from robot.sim.camera import SimCamera
-from robot.sim.renderer import Renderer
+from robot.sim.renderer import CLASS_CABLE, Renderer
 
 W, H, SCALE = 320, 180, 0.25
 
@@ -86,3 +87,12 @@ def test_bad_use_is_named(small_renderer, home):
     cam.connect()
     with pytest.raises(ValueError, match=r"shape \(3, 3\), not \(4, 4\)"):
         cam.capture()
+
+
+def test_frames_segment_like_the_ground_truth(small_renderer, home):
+    with SimCamera(small_renderer, lambda: home) as cam:
+        frame = cam.capture()
+    result = segment(frame.rgb, frame.depth_m, frame.K)
+    truth = small_renderer.render(home).classes == CLASS_CABLE
+    iou = (result.cable_mask & truth).sum() / (result.cable_mask | truth).sum()
+    assert truth.sum() > 100 and iou > 0.8
