@@ -161,3 +161,16 @@ def test_a_softer_stop_than_the_plan_falls_back_to_the_plans_own_braking() -> No
     assert stop.sigma[-1] == pytest.approx(plan.sigma[-1], abs=1e-12)
     np.testing.assert_allclose(stop.trajectory.positions[-1], plan.trajectory.positions[-1])
     assert stop.trajectory.duration == pytest.approx(0.05, abs=1.5e-3)
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(
+    dp=st.lists(st.floats(-0.04, 0.04, allow_nan=False), min_size=3, max_size=3),
+    yaw_deg=st.floats(-40.0, 40.0, allow_nan=False),
+)
+def test_lines_respect_every_limit_at_every_sample(dp, yaw_deg) -> None:
+    goal = _line_goal(np.asarray(dp), yaw_deg)
+    plan = PLANNER.line(NOMINAL_Q_HOME, goal, "pad")
+    _assert_within_limits(plan.trajectory, PLANNER, jerk=False)
+    end = ARM.fk(plan.trajectory.positions[-1], "pad")
+    np.testing.assert_allclose(end[:3, 3], goal[:3, 3], atol=1e-5)
