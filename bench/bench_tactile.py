@@ -86,7 +86,12 @@ def main(argv: list[str] | None = None) -> int:
         drv.compute_bias(timeout_s=2.0)
         time.sleep(0.2)  # settle
         s0, t0 = drv.stats(), time.monotonic()
-        time.sleep(args.duration)
+        ages = []  # how old the newest frame is when a caller asks (every ~5 ms)
+        while time.monotonic() - t0 < args.duration:
+            latest = drv.latest()
+            now = time.monotonic()
+            ages.append(now - latest.timestamp if hasattr(latest, "deformation_m") else np.inf)
+            time.sleep(0.005)
         s1, t1 = drv.stats(), time.monotonic()
         frames = drv.frames_since(t0)
     finally:
@@ -114,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
         "errors": s1.errors - s0.errors,
         "lost_polls": lost,
         "sequence_gaps": gaps,
+        "latest_age_ms_p50": round(1e3 * float(np.percentile(ages, 50)), 3),
+        "latest_age_ms_p99": round(1e3 * float(np.percentile(ages, 99)), 3),
+        "latest_unavailable": int(np.sum(~np.isfinite(ages))),
         "emulator": "in-process" if args.in_process else (
             "child process, SCHED_FIFO" if args.realtime else "child process"),
         "load_average_1min": round(os.getloadavg()[0], 2),
