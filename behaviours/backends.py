@@ -24,6 +24,9 @@ IDEAS = (
     "end_cone",  # narrower search at an endpoint facing no gap (a likely true end)
     "join_stop",  # stop when the exploration joins a seen segment
     "axis_height",  # tactile points on the cable axis (plane + radius), like the visual ones
+    "firm_press",  # the descent stops at press_depth_m of deformation, not at first touch
+    "averaged_map",  # the tactile map is the mean of the frames of a dwell_s pause
+    "repair_gaps",  # a gap bridged to another endpoint than expected re-pairs the others
 )
 
 
@@ -110,7 +113,10 @@ class ExplorationParams:
     (a descent ends at most this far below the plane; keep it under the
     safety envelope's limit so the motion layer never refuses a descent),
     ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for
-    the inspection pass, ``pad_pitch_m`` (taxel pitch), ``disabled_ideas``
+    the inspection pass, ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
+    (``default``: deformation at which a descent stops; keep it under the
+    safety envelope's pad deformation limit), ``dwell_s`` (``default``: the
+    pause whose frames are averaged into the tactile map), ``disabled_ideas``
     (``default`` mode ideas switched off, for ablations; see :data:`IDEAS`).
     """
 
@@ -133,6 +139,8 @@ class ExplorationParams:
     touch_retries: int = 2
     hover_height_m: float = 0.02
     pad_pitch_m: float = 0.004
+    press_depth_m: float = 0.001
+    dwell_s: float = 0.05
     disabled_ideas: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -141,7 +149,7 @@ class ExplorationParams:
         for name in (
             "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
             "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
-            "max_descent_m", "max_depth_below_plane_m",
+            "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s",
             "hover_height_m", "pad_pitch_m",
         ):  # fmt: skip
             value = getattr(self, name)

@@ -32,6 +32,9 @@ class _CableLeaf(Leaf):
         return self.get_input("cable")
 
     def save(self, stage: str, points: np.ndarray) -> None:
+        """Record the stage's cloud (an empty cloud is not written: PLY needs points)."""
+        if len(points) == 0:
+            return
         self.backends.recorder.save_cloud(f"clouds/cable{self.cable.index}_{stage}.ply", points)
 
 

@@ -108,15 +108,24 @@ class BeginExploration(Leaf):
         p = self.params
         R_d = geo.orientation_from(plane.normal, task.previous_point, task.point)
         cone = p.rotation_cone
-        if p.uses("end_cone") and task.target is None:
+        facing_gap = (task.index in task.cable.partner if p.uses("repair_gaps")
+                      else task.target is not None)
+        if p.uses("end_cone") and not facing_gap:
             cone = min(p.end_cone, p.rotation_cone)  # a likely true end: search narrower
         order = "default" if p.uses("alternating_rotation") else "paper"
         schedule = geo.RotationSchedule(p.theta, cone, order)
         schedule.reset(R_d)
         point = geo.project_on_plane(task.point, plane.point, plane.normal)
+        target, tangent = task.target, task.target_tangent
+        cable = task.cable
+        if p.uses("repair_gaps") and cable.ordering is not None:
+            other = cable.partner.get(task.index)
+            target = None if other is None else np.asarray(cable.endpoints[other])
+            tangent = None if other is None else -np.asarray(cable.ordering.directions[other])
         state = ExplorationState(
             task=task, plane=plane, schedule=schedule, R_d=R_d, last_point=point,
             history=[np.asarray(q, dtype=float) for q in task.history],
+            target=target, target_tangent=tangent,
         )
         if task.index in task.cable.reached:
             state.finish(f"endpoint {task.index} already reached from another endpoint")
@@ -234,7 +243,9 @@ class Descend(_StateLeaf):
         p = self.params
         self._limit = min(p.max_descent_m, p.safe_height_m + p.max_depth_below_plane_m)
         n = st.plane.normal
-        thr = self.params.touch_threshold_m
+        thr = p.touch_threshold_m
+        if p.uses("firm_press"):
+            thr = max(thr, p.press_depth_m)
         self._guarded = p.uses("guarded_descent")
         if self._guarded:
             self._handle = self.backends.motion.guarded_move(
@@ -296,7 +307,8 @@ class Descend(_StateLeaf):
 
 
 class ReadTactileMap(_StateLeaf):
-    """``AcquireTactileMap``: the first frame at or after the contact.
+    """``AcquireTactileMap``: the first frame at or after the contact
+    (``default``: the mean of the frames of a ``dwell_s`` pause, less noise).
 
     SUCCESS at once when there was no contact; RUNNING until a frame arrives;
     FAILURE "sensor unavailable: …" when the sensor is down or silent for
@@ -309,6 +321,7 @@ class ReadTactileMap(_StateLeaf):
 
     def start(self) -> None:
         self._t0 = self.backends.clock.now()
+        self._frames: dict[float, np.ndarray] = {}
 
     def step(self) -> Status:
         st = self.state
@@ -318,9 +331,20 @@ class ReadTactileMap(_StateLeaf):
         latest = sensor.latest()
         if isinstance(latest, SensorUnavailable):
             return self.fail_as("sensor", f"sensor unavailable: {latest.reason}")
-        if latest.timestamp >= st.contact_time - 1e-9:
-            st.tactile_map = np.asarray(latest.deformation_m, dtype=float).copy()
-            return Status.SUCCESS
+        if not self.params.uses("averaged_map"):
+            if latest.timestamp >= st.contact_time - 1e-9:
+                st.tactile_map = np.asarray(latest.deformation_m, dtype=float).copy()
+                return Status.SUCCESS
+        else:
+            for f in [*sensor.frames_since(st.contact_time - 1e-9), latest]:
+                if f.timestamp >= st.contact_time - 1e-9:
+                    self._frames[f.timestamp] = np.asarray(f.deformation_m, dtype=float)
+            if self._frames and self.backends.clock.now() - self._t0 >= self.params.dwell_s:
+                st.tactile_map = np.mean(list(self._frames.values()), axis=0)
+                self.feedback_message = f"mean of {len(self._frames)} frames"
+                return Status.SUCCESS
+            if self._frames:
+                return Status.RUNNING
         if self.backends.clock.now() - self._t0 > self.timeout_s:
             return self.fail_as("sensor", f"sensor unavailable: no frame for {self.timeout_s} s")
         return Status.RUNNING
@@ -410,8 +434,8 @@ class AddTactilePoint(_StateLeaf):
                 st.R_d = geo.orientation_from(z, st.last_point, p_new)
             else:
                 hist = np.vstack([*st.history[-4:], p_new])
-                d = geo.predict_direction(hist, z, target=st.task.target,
-                                          target_tangent=st.task.target_tangent,
+                d = geo.predict_direction(hist, z, target=st.target,
+                                          target_tangent=st.target_tangent,
                                           step=self.params.delta_y)
                 st.R_d = geo.orientation_along(z, d)
         except ValueError:
@@ -439,6 +463,8 @@ class CheckStop(_StateLeaf):
             cable.reached.add(k)
             cable.reached.add(task.index)
             st.finish(f"reached endpoint {k}")
+            if self.params.uses("repair_gaps"):
+                _repair(cable.partner, task.index, k)
         elif self.params.uses("join_stop"):
             own = np.asarray(task.history).reshape(-1, 3)
             others = [s for s in cable.segments if not _same_chain(s, own)]
@@ -449,6 +475,17 @@ class CheckStop(_StateLeaf):
                     st.finish("joined a seen segment")
         self.feedback_message = st.reason if st.done else "go on"
         return Status.SUCCESS
+
+
+def _repair(partner: dict[int, int], j: int, k: int) -> None:
+    """Endpoints j and k are joined by touch: their former partners face each other now."""
+    old_j, old_k = partner.pop(j, None), partner.pop(k, None)
+    for e in (old_j, old_k):
+        if e is not None:
+            partner.pop(e, None)
+    partner[j], partner[k] = k, j
+    if old_j is not None and old_k is not None and old_j not in (j, k) and old_k not in (j, k):
+        partner[old_j], partner[old_k] = old_k, old_j
 
 
 def _same_chain(segment: np.ndarray, chain: np.ndarray) -> bool:

@@ -40,6 +40,7 @@ class CableWork:
     segments: list[np.ndarray] = field(default_factory=list)
     endpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     reached: set[int] = field(default_factory=set)
+    partner: dict[int, int] = field(default_factory=dict)  # endpoint -> endpoint across its gap
     tactile_points: list[np.ndarray] = field(default_factory=list)
     touches: int = 0
     reasons: list[str] = field(default_factory=list)
@@ -80,6 +81,8 @@ class ExplorationState:
     R_d: np.ndarray
     last_point: np.ndarray
     history: list[np.ndarray]
+    target: np.ndarray | None = None  # the matching endpoint across the gap (prediction)
+    target_tangent: np.ndarray | None = None
     steps: int = 0
     target_point: np.ndarray | None = None
     pose_above: np.ndarray | None = None  # world_T_pad at the safe height over target_point
@@ -108,12 +111,14 @@ def endpoint_tasks(cable: CableWork, ordering: Ordering) -> list[EndpointTask]:
     The history of an endpoint is its segment oriented so the endpoint comes
     last. When the endpoint faces a gap, the other end of the gap is its
     ``target`` and the direction the cable goes on into that segment (minus
-    its outward direction) the ``target_tangent``.
+    its outward direction) the ``target_tangent``. Sets ``cable.partner``
+    (endpoint -> endpoint across its gap).
     """
     across: dict[int, int] = {}
     for gap in ordering.gaps:
         a, b = gap.endpoints
         across[a], across[b] = b, a
+    cable.partner = dict(across)
     tasks = []
     for e, point in enumerate(ordering.endpoints):
         seg = np.asarray(ordering.segments[e // 2], dtype=float)
