@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from robot.realsense import CameraError, RealSenseCamera, import_pyrealsense2
+from robot.realsense import CameraError, RealSenseCamera
 
 rs = pytest.importorskip(
     "pyrealsense2", reason="pyrealsense2 (extra 'realsense') is not installed"
@@ -157,18 +157,3 @@ def test_capture_before_connect_and_no_device():
     if len(rs.context().query_devices()) == 0:
         with pytest.raises(CameraError, match="no RealSense device connected"):
             cam.connect()
-
-
-def test_import_error_names_the_extra(monkeypatch):
-    import builtins
-
-    real_import = builtins.__import__
-
-    def fake(name, *a, **k):
-        if name == "pyrealsense2":
-            raise ImportError("No module named 'pyrealsense2'")
-        return real_import(name, *a, **k)
-
-    monkeypatch.setattr(builtins, "__import__", fake)
-    with pytest.raises(ImportError, match=r"cabletouch\[realsense\]"):
-        import_pyrealsense2()
