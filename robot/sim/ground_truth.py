@@ -1,7 +1,8 @@
 """Ground truth of a simulated capture: each cable's centreline and which parts the camera missed.
 
-A centreline sample is *hidden* when the camera cannot see its top surface
-point (centre + radius along the plane normal). It is decided with the
+The centreline runs from tip to tip: a cable's connectors continue its body
+(see :func:`_tip_to_tip`). A centreline sample is *hidden* when the camera
+cannot see its top surface point (centre + radius along the plane normal). It is decided with the
 renderer's own ``RaycastingScene``: a ray from the camera centre to the top
 point that hits anything more than half a radius before it is blocked (by an
 ``occluder``, or by a ``cable`` lying on top at a crossing; the cable's own
@@ -35,6 +36,7 @@ class CableTruth:
     hidden: np.ndarray  # (N,) bool
     hidden_by: list[str]  # (N,) "" when visible, else one of HIDDEN_REASONS
     connectors: list[dict]
+    body_start: int = 0  # index of the body's first sample (after a start connector)
 
     @property
     def endpoints(self) -> np.ndarray:
@@ -62,6 +64,7 @@ class CableTruth:
             "length_m": self.length,
             "hidden_length_m": self.hidden_length,
             "connectors": self.connectors,
+            "body_start": self.body_start,
         }
 
 
@@ -87,6 +90,29 @@ class GroundTruth:
         Path(path).write_text(json.dumps(self.to_dict()))
 
 
+def _tip_to_tip(cable) -> tuple[np.ndarray, np.ndarray, int]:
+    """The cable's axis from tip to tip: its connectors' axes continue the body's centreline.
+
+    A connector is part of the deformable linear object a robot has to handle (and the
+    pad feels it), so the true ends are the connector tips. Returns the samples (<= 1 mm
+    apart), the radius at each and the index of the body's first sample.
+    """
+    body = cable.centerline
+    parts, radii = [body], [np.full(len(body), cable.radius)]
+    for conn in cable.connectors:
+        n = max(2, int(np.ceil(np.linalg.norm(conn.end - conn.start) / 0.001)) + 1)
+        axis = np.linspace(conn.start, conn.end, n)[1:]
+        at_start = np.linalg.norm(conn.start - body[0]) < np.linalg.norm(conn.start - body[-1])
+        if at_start:
+            parts.insert(0, axis[::-1])
+            radii.insert(0, np.full(len(axis), conn.radius))
+        else:
+            parts.append(axis)
+            radii.append(np.full(len(axis), conn.radius))
+    body_start = sum(len(p) for p in parts[: next(i for i, p in enumerate(parts) if p is body)])
+    return np.vstack(parts), np.concatenate(radii), body_start
+
+
 def compute_ground_truth(renderer: Renderer, world_T_camera: np.ndarray) -> GroundTruth:
     """Per-cable centreline, endpoints and hidden mask as seen from ``world_T_camera``."""
     world = renderer.world
@@ -95,7 +121,8 @@ def compute_ground_truth(renderer: Renderer, world_T_camera: np.ndarray) -> Grou
     K, W, H = renderer.K, renderer.width, renderer.height
     cables = []
     for cable in world.cables:
-        top = cable.centerline + cable.radius * world.plane_normal
+        centerline, radii, body_start = _tip_to_tip(cable)
+        top = centerline + radii[:, None] * world.plane_normal
         rays = np.concatenate([np.broadcast_to(origin, top.shape), top - origin], axis=1)
         hit = renderer.cast(rays.astype(np.float32))
         dist = np.linalg.norm(top - origin, axis=1)
@@ -126,10 +153,11 @@ def compute_ground_truth(renderer: Renderer, world_T_camera: np.ndarray) -> Grou
                 cable.index,
                 cable.name,
                 cable.radius,
-                cable.centerline.copy(),
+                centerline,
                 hidden.astype(bool),
                 [str(r) for r in reason],
                 connectors,
+                body_start,
             )
         )
     return GroundTruth(world.scene.name, cables, world.plane_point, world.plane_normal, T.copy())

@@ -55,7 +55,7 @@ def test_lower_part_of_a_self_crossing_is_hidden_by_the_cable():
     crossing = renderer.world.crossings[0]
     hidden = np.nonzero(gt.cables[0].hidden)[0]
     assert 5 <= len(hidden) <= 20  # about the upper cable's width (8 mm) / sin(73 deg)
-    assert np.all(np.abs(hidden - crossing.lower_sample) < 15)
+    assert np.all(np.abs(hidden - gt.cables[0].body_start - crossing.lower_sample) < 15)
     assert {gt.cables[0].hidden_by[i] for i in hidden} == {"cable"}
 
 
