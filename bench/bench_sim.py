@@ -3,7 +3,7 @@
 Usage: ``python bench/bench_sim.py [--scene cs2_occluded] [--renders 15] [--contacts 5000]``.
 Prints median / p90 render time (target <= 250 ms) and median contact-model
 evaluation time (target <= 0.5 ms), the latter for a pad pressed on a cable,
-on the bare plane and in the air.
+on the bare plane, in the air, and on a crossing of the ``tangle`` scene.
 """
 
 from __future__ import annotations
@@ -68,6 +68,16 @@ def main() -> int:
         name: _time(lambda P=P: model.deformation(P), args.contacts)
         for name, P in (("cable", on_cable), ("plane", on_plane), ("air", in_air))
     }
+    # the worst case: the pad on a crossing of the three-cable tangle
+    tangle = World.from_scene(load_scene("tangle"))
+    x = tangle.crossings[0]
+    upper = tangle.cables[x.upper]
+    on_crossing = np.eye(4)
+    on_crossing[:3, 3] = upper.centerline[x.upper_sample] + (upper.radius - 0.001) * np.array(
+        [0.0, 0.0, 1.0]
+    )
+    tangle_model = ContactModel(tangle)
+    contact["crossing"] = _time(lambda: tangle_model.deformation(on_crossing), args.contacts)
     result = {
         "scene": args.scene,
         "image": [renderer.width, renderer.height],

@@ -176,6 +176,7 @@ class ContactModel:
         w = np.exp(-d2 / (2 * self.pad.spread_sigma**2))
         self._weights = w / w.sum(axis=1, keepdims=True)
         self._half_diag = 0.5 * float(np.hypot(*self.pad.face_size))
+        self._face_half = np.asarray(self.pad.face_size) / 2
         centers, radii = self.world.touchable_spheres()
         self._centers, self._radii = centers, radii
         self._r2 = radii**2
@@ -234,6 +235,16 @@ class ContactModel:
 
     def _sphere_height(self, idx: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         local = (self._centers[idx] - t) @ R  # (k, 3) in the pad frame
+        r = self._radii[idx]
+        # only spheres over the face and not wholly below it can indent it
+        keep = (
+            (np.abs(local[:, 0]) < self._face_half[0] + r)
+            & (np.abs(local[:, 1]) < self._face_half[1] + r)
+            & (local[:, 2] > -r)
+        )
+        if not keep.any():
+            return np.full(len(self._samples), -np.inf)
+        local, idx = local[keep], idx[keep]
         dx = local[None, :, 0] - self._samples[:, 0:1]
         dy = local[None, :, 1] - self._samples[:, 1:2]
         rest = self._r2[idx][None, :] - dx * dx - dy * dy  # (M, k)

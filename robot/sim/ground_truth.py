@@ -100,15 +100,25 @@ def _tip_to_tip(cable) -> tuple[np.ndarray, np.ndarray, int]:
     body = cable.centerline
     parts, radii = [body], [np.full(len(body), cable.radius)]
     for conn in cable.connectors:
-        n = max(2, int(np.ceil(np.linalg.norm(conn.end - conn.start) / 0.001)) + 1)
-        axis = np.linspace(conn.start, conn.end, n)[1:]
         at_start = np.linalg.norm(conn.start - body[0]) < np.linalg.norm(conn.start - body[-1])
+        end = body[0] if at_start else body[-1]
+        # from the body's end up to the (thicker) connector's axis, then along it
+        legs = [
+            (end, conn.start, cable.radius, conn.radius),
+            (conn.start, conn.end) + (conn.radius,) * 2,
+        ]
+        axis, r = [], []
+        for a, b, ra, rb in legs:
+            n = max(2, int(np.ceil(np.linalg.norm(b - a) / 0.001)) + 1)
+            axis.append(np.linspace(a, b, n)[1:])
+            r.append(np.linspace(ra, rb, n)[1:])
+        axis, r = np.vstack(axis), np.concatenate(r)
         if at_start:
             parts.insert(0, axis[::-1])
-            radii.insert(0, np.full(len(axis), conn.radius))
+            radii.insert(0, r[::-1])
         else:
             parts.append(axis)
-            radii.append(np.full(len(axis), conn.radius))
+            radii.append(r)
     body_start = sum(len(p) for p in parts[: next(i for i, p in enumerate(parts) if p is body)])
     return np.vstack(parts), np.concatenate(radii), body_start
 

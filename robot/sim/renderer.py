@@ -208,9 +208,8 @@ class Renderer:
         z = np.where(valid, z, np.float32(0.0))
         classes = self._class_lut[gid]
         instances = self._instance_lut[gid]
-        dirs = rays[..., 3:]
-        normals, n_dot_d = self._normals(hit, gid, classes, dirs)
-        rgb_f, glare_w = self._shade(gid, classes, normals, z, world_T_camera, rays)
+        normals, n_dot_d = self._normals(hit, gid, classes, world_T_camera)
+        rgb_f, glare_w = self._shade(gid, classes, normals, n_dot_d, z, world_T_camera, rays)
         glare = glare_w > 0.5
         rgb = self._add_colour_noise(rgb_f, rng)
         depth = self._depth(z, valid, n_dot_d, rgb_f, glare, rng)
@@ -224,8 +223,12 @@ class Renderer:
             np.asarray(world_T_camera, float).copy(),
         )
 
-    def _normals(self, hit, gid, classes, dirs) -> tuple[np.ndarray, np.ndarray]:
-        """Unit normals facing the camera (smooth on cables) and their dot with the rays."""
+    def _normals(self, hit, gid, classes, world_T_camera) -> tuple[np.ndarray, np.ndarray]:
+        """Unit normals (smooth on cables) and their dot with the rays (+ve: seen from behind).
+
+        ``n . d`` is formed in the camera frame, ``(n R) . (x_n, y_n, 1)``, on
+        contiguous arrays.
+        """
         normals = hit["primitive_normals"]
         cable = classes == CLASS_CABLE
         if cable.any():
@@ -238,11 +241,12 @@ class Renderer:
             if not normals.flags.writeable:
                 normals = normals.copy()
             normals[cable] = n
-        if not normals.flags.writeable:
-            normals = normals.copy()
-        n_dot_d = np.einsum("hwc,hwc->hw", normals, dirs)
-        np.negative(normals, out=normals, where=(n_dot_d > 0)[..., None])
-        return normals, np.abs(n_dot_d, out=n_dot_d)
+        R = np.asarray(world_T_camera, dtype=np.float32)[:3, :3]
+        n_cam = (normals.reshape(-1, 3) @ R).reshape(normals.shape)
+        n_dot_d = n_cam[..., 0] * self._xn[None, :]
+        n_dot_d += n_cam[..., 1] * self._yn[:, None]
+        n_dot_d += n_cam[..., 2]
+        return normals, n_dot_d
 
     def _plane_texture(self, z: np.ndarray, world_T_camera: np.ndarray) -> np.ndarray:
         """Texture factor at every pixel's hit, as if it were on the plane (H, W) float32.
@@ -271,14 +275,14 @@ class Renderer:
             self._texture, maps[1], maps[0], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
         )
 
-    def _shade(self, gid, classes, normals, z, world_T_camera, rays):
+    def _shade(self, gid, classes, normals, n_dot_d, z, world_T_camera, rays):
         light = np.asarray(self.lighting.direction, np.float32)
         light /= np.linalg.norm(light)
-        shade = normals.reshape(-1, 3) @ light
+        shade = (normals.reshape(-1, 3) @ light).reshape(classes.shape)
+        np.negative(shade, out=shade, where=n_dot_d > 0)  # faces seen from behind
         np.maximum(shade, 0.0, out=shade)
         shade *= np.float32(self.lighting.diffuse)
         shade += np.float32(self.lighting.ambient)
-        shade = shade.reshape(classes.shape)
         # procedural texture of the support plane, looked up at every hit's plane coordinates
         tex = self._plane_texture(z, world_T_camera)
         np.copyto(tex, np.float32(1.0), where=classes != CLASS_PLANE)
@@ -351,7 +355,7 @@ class Renderer:
             k = np.ones((2 * nz.edge_band_px - 1,) * 2, np.uint8)
             edge = cv2.dilate(edge.view(np.uint8), k).astype(bool)
         drop |= edge
-        drop |= n_dot_d < self._dir_norm * np.float32(np.cos(np.radians(nz.grazing_deg)))
+        drop |= np.abs(n_dot_d) < self._dir_norm * np.float32(np.cos(np.radians(nz.grazing_deg)))
         drop |= glare
         if nz.dark_dropout > 0:
             luminance = rgb_f @ np.array([0.299, 0.587, 0.114], np.float32)

@@ -87,3 +87,17 @@ def test_json_schema(tmp_path):
     assert len(c["hidden"]) == len(c["centerline"]) and len(c["centerline"][0]) == 3
     assert c["endpoints"][0] == c["centerline"][0]
     assert {"occluder", "glare"} <= set(c["hidden_by"])
+
+
+def test_centreline_runs_tip_to_tip_through_the_connectors():
+    scene = load_scene("cs1_clear")
+    renderer = Renderer(World.from_scene(scene))
+    cable = renderer.world.cables[0]
+    gt = compute_ground_truth(renderer, scene.camera.world_T_camera).cables[0]
+    spacing = np.linalg.norm(np.diff(gt.centerline, axis=0), axis=1)
+    assert spacing.max() <= 0.001 + 1e-9
+    tips = np.array([cable.connectors[0].end, cable.connectors[1].end])
+    assert np.allclose(gt.endpoints, tips)
+    body = gt.centerline[gt.body_start : gt.body_start + len(cable.centerline)]
+    assert np.allclose(body, cable.centerline)
+    assert not gt.hidden[[0, -1]].any()  # the connectors are in plain view
