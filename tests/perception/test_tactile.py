@@ -83,15 +83,25 @@ def test_touch_needs_the_threshold_and_classify_says_none_without():
 def test_centroid_of_a_symmetric_ridge_is_its_axis():
     for x0 in XS[1:-1]:
         c = contact_centroid(ridge(x0, 0.001), PITCH)
-        assert c[0] == pytest.approx(x0, abs=1e-9)
+        assert c[0] == pytest.approx(x0, abs=1e-5)
         assert c[1] == pytest.approx(0.0, abs=1e-12)
         assert c[2] == 0.0
 
 
 def test_centroid_of_a_parabolic_ridge_is_exact_between_taxels():
     for x0 in np.linspace(-0.006, 0.006, 13):
-        T = np.maximum(0.0, 0.003 - (X - x0) ** 2 / (2 * 0.008)) + 0.0  # r = 8 mm, 3 mm deep
-        assert contact_centroid(T, PITCH)[0] == pytest.approx(x0, abs=1e-4)
+        T = np.maximum(0.0, 0.003 - (X - x0) ** 2 / (2 * 0.008))  # r = 8 mm, 3 mm deep
+        assert contact_centroid(T, PITCH, "parabola")[0] == pytest.approx(x0, abs=1e-4)
+        assert contact_centroid(T, PITCH)[0] == pytest.approx(x0, abs=5e-4)  # Gaussian fit
+
+
+def test_gaussian_fit_places_a_ridge_over_the_end_row():
+    for x0 in (0.0095, 0.011, -0.0105):
+        T = 0.0002 + ridge(x0, 0.0015, sigma=0.003)
+        assert abs(contact_centroid(T, PITCH)[0] - x0) < 5e-4
+        assert abs(contact_centroid(T, PITCH, "weighted")[0] - x0) > 1e-3  # pulled inward
+    with pytest.raises(ValueError, match="centroid method must be"):
+        contact_centroid(ridge(0.0, 0.001), PITCH, "median")
 
 
 def test_centroid_within_a_millimetre_of_a_gaussian_ridge_axis_above_a_plane():

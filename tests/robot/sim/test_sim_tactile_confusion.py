@@ -29,7 +29,8 @@ def test_t_h_separates_plane_from_cable_on_1000_contacts(confusion, capsys):
     assert r["indicator_m"]["plane"][2] < r["t_H"] < r["indicator_m"]["cable"][0]
     ce = r["centroid_error_mm"]
     assert ce["inner_max"] <= 1.0  # cable within 8 mm of the pad centre
-    assert ce["within_1mm"] >= 0.95
+    assert ce["outer_max"] <= 1.0  # cable over an end row
+    assert ce["within_1mm"] == 1.0
 
 
 def test_shallow_presses_are_where_the_paper_threshold_fails(confusion):
