@@ -108,7 +108,9 @@ def test_continuous_mode_samples_every_period_in_a_stepper(contact):
     assert len(sensor.frames_since(0.0)) == 50
 
 
-@pytest.mark.parametrize("offset", [-0.005, -0.003, -0.0015, 0.0, 0.0008, 0.002, 0.0045, 0.007])
+@pytest.mark.parametrize(
+    "offset", [-0.0095, -0.005, -0.003, -0.0015, 0.0, 0.0008, 0.002, 0.0045, 0.007, 0.009]
+)
 def test_centroid_across_a_cable_within_a_millimetre_of_its_axis(contact, offset):
     clock = VirtualClock()
     top = PLANE_Z + 2 * RADIUS
