@@ -1,0 +1,145 @@
+"""Touch-to-vision registration: correct the visual cloud by where the pad felt the cable.
+
+The camera sees the cable through the hand-eye calibration (flange → camera);
+the pad feels it through the flange → pad transform. A small rotation error of
+the camera mount (0.3° at 0.4 m is 2 mm) shifts every visual point the same way,
+while the pad, 8.5 cm from the flange, is off by much less. Where the pad felt
+the cable right next to what the camera saw (the first touches past an
+endpoint, the last ones before the endpoint a walk reached), the felt axis and
+the visual curve should coincide; their offset *across* the curve measures the
+camera error. :func:`estimate_planar_offset` solves for the in-plane translation
+that best explains those across-curve offsets (least squares, outliers
+dropped, ICP-style re-association), only along the directions the data
+constrain: with all normals parallel (a straight cable) it corrects across the
+cable only.
+
+This is one of the ``default`` mode's ideas (``touch_registration``); the paper
+merges the clouds as they are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class PlanarOffset:
+    """The translation to add to the visual points (world, metres, in the plane)."""
+
+    offset: np.ndarray  # (3,)
+    used: int  # tactile points that constrained it
+    rank: int  # 0: no correction, 1: across one direction only, 2: full in-plane
+    rms_before_m: float
+    rms_after_m: float
+
+    @property
+    def applied(self) -> bool:
+        return self.rank > 0
+
+
+def _densify(polyline: np.ndarray, extend_m: float, step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Samples along a polyline (extended straight past both ends) and their unit tangents."""
+    p = np.asarray(polyline, dtype=float)
+    if len(p) < 2:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    pts, tans = [], []
+    for a, b in zip(p[:-1], p[1:], strict=True):
+        d = b - a
+        n = np.linalg.norm(d)
+        if n < 1e-9:
+            continue
+        k = max(1, int(np.ceil(n / step_m)))
+        s = np.linspace(0.0, 1.0, k, endpoint=False)[:, None]
+        pts.append(a + s * d)
+        tans.append(np.broadcast_to(d / n, (k, 3)))
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    pts.append(p[-1:])
+    tans.append(tans[-1][-1:])
+    samples, tangents = np.vstack(pts), np.vstack(tans)
+    if extend_m > 0:
+        k = max(1, int(np.ceil(extend_m / step_m)))
+        s = np.linspace(step_m, extend_m, k)[:, None]
+        head = samples[0] - s * tangents[0]
+        tail = samples[-1] + s * tangents[-1]
+        samples = np.vstack([head[::-1], samples, tail])
+        tangents = np.vstack([np.broadcast_to(tangents[0], (k, 3)), tangents,
+                              np.broadcast_to(tangents[-1], (k, 3))])
+    return samples, tangents
+
+
+def estimate_planar_offset(
+    polylines: list[np.ndarray],
+    tactile_points: np.ndarray,
+    normal: np.ndarray,
+    *,
+    extend_m: float = 0.015,
+    max_distance_m: float = 0.006,
+    min_points: int = 2,
+    iterations: int = 3,
+    isotropy: float = 0.25,
+    max_offset_m: float = 0.006,
+) -> PlanarOffset:
+    """The in-plane shift that moves the visual ``polylines`` onto the felt ``tactile_points``.
+
+    Tactile points farther than ``max_distance_m`` from the (extended by
+    ``extend_m``) visual curves do not take part (they are where the camera saw
+    nothing to compare with). With fewer than ``min_points`` left, or an
+    estimate beyond ``max_offset_m`` (not a calibration error), no correction
+    is made (rank 0). ``isotropy`` is the smallest ratio of the constraint
+    matrix's singular values for a full 2-D correction.
+    """
+    z = np.asarray(normal, dtype=float)
+    z = z / np.linalg.norm(z)
+    tac = np.asarray(tactile_points, dtype=float).reshape(-1, 3)
+    zero = PlanarOffset(np.zeros(3), 0, 0, float("nan"), float("nan"))
+    dense = [_densify(pl, extend_m, 0.0005) for pl in polylines if len(pl) >= 2]
+    dense = [d for d in dense if len(d[0])]
+    if len(tac) < min_points or not dense:
+        return zero
+    samples = np.vstack([d[0] for d in dense])
+    tangents = np.vstack([d[1] for d in dense])
+    tree = cKDTree(samples)
+    # an orthonormal basis (e1, e2) of the plane
+    e1 = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(z, e1)
+    t = np.zeros(2)
+    rms_before = float("nan")
+    used = 0
+    rank = 0
+    for it in range(iterations):
+        shift = t[0] * e1 + t[1] * e2
+        d, idx = tree.query(tac - shift)
+        keep = d < max_distance_m
+        if keep.sum() < min_points:
+            return zero
+        q, tan = samples[idx[keep]] + shift, tangents[idx[keep]]
+        across = np.cross(z, tan)
+        across /= np.linalg.norm(across, axis=1, keepdims=True)
+        r = np.einsum("ij,ij->i", tac[keep] - q, across)  # residual across the curve
+        A = np.column_stack([across @ e1, across @ e2])
+        if it == 0:
+            rms_before = float(np.sqrt(np.mean(d[keep] ** 2)))
+        u, s, vt = np.linalg.svd(A, full_matrices=False)
+        if s[0] < 1e-9:
+            return zero
+        if s[-1] / s[0] >= isotropy:
+            dt = vt.T @ ((u.T @ r) / s)
+            rank = 2
+        else:  # constrained along one direction only
+            v = vt[0]
+            dt = v * (u[:, 0] @ r) / s[0]
+            rank = 1
+        t = t + dt
+        used = int(keep.sum())
+    offset = t[0] * e1 + t[1] * e2
+    if np.linalg.norm(offset) > max_offset_m:
+        return zero
+    d, idx = tree.query(tac - offset)
+    keep = d < max_distance_m
+    rms_after = float(np.sqrt(np.mean(d[keep] ** 2))) if keep.any() else float("nan")
+    return PlanarOffset(offset, used, rank, rms_before, rms_after)
