@@ -242,6 +242,9 @@ class MotorosArm:
         return None if fb is None else fb.positions[: self.n_joints].copy()
 
     def joint_positions(self) -> np.ndarray:
+        """The fed-back joints; after a dropped link it reconnects first (never stale)."""
+        if self._motion is not None and self._link_error is not None:
+            self.connect()
         q = self._latest_q()
         if q is None:
             raise MotorosError("no JOINT_FEEDBACK received (not connected?)")

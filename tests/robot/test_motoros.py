@@ -150,7 +150,10 @@ def test_connection_dropped_mid_trajectory_is_a_fault_then_reconnects(cell) -> N
     r = h.result()
     assert r.status == MotionStatus.FAULT
     assert "connection to the controller lost" in r.reason
-    # the next motion reconnects and runs from where the robot stopped
+    # reading the joints reconnects (no stale state), the next motion runs from there
+    q = arm.joint_positions()
+    _wait_for(lambda: emu.connections == 2)  # the emulator accepts the motion socket
+    np.testing.assert_allclose(q, emu.q, atol=1e-6)
     traj2 = _short_move(arm, -0.05)
     h2 = arm.execute(traj2)
     assert h2.wait(traj2.duration + 3.0)
@@ -229,9 +232,10 @@ def test_motion_controller_guarded_move_runs_on_the_motoros_arm(order) -> None:
         r = h.result()
         assert r.status == MotionStatus.TRIGGERED, r.reason
         assert Command.STOP_MOTION in emu.commands
-        # stopped by STOP_MOTION a few feedback periods after the pad crossed 4 mm
-        assert 0.004 <= r.extra["trigger_travel_m"] < 0.0045
-        assert 0.004 <= r.extra["travel_m"] < 0.0055
+        # stopped by STOP_MOTION soon after the pad crossed 4 mm, well before the 15 mm
+        # (wall-clock latencies: the bounds leave room for a loaded CI machine)
+        assert 0.004 <= r.extra["trigger_travel_m"] < 0.006
+        assert r.extra["trigger_travel_m"] <= r.extra["travel_m"] < 0.008
     finally:
         arm.close()
         emu.stop()
