@@ -79,9 +79,12 @@ def _monitor(args: argparse.Namespace) -> int:
     _check_shape(args.rows, args.cols)
     if args.duration is not None and args.duration <= 0:
         raise BadInput(f"--duration must be > 0, got {args.duration}")
-    driver = SUNTouchDriver(
-        args.port, args.baud, args.rows, args.cols, rate_hz=args.rate, gain_m_per_v=args.gain
-    )
+    try:
+        driver = SUNTouchDriver(
+            args.port, args.baud, args.rows, args.cols, rate_hz=args.rate, gain_m_per_v=args.gain
+        )
+    except ValueError as exc:
+        raise BadInput(str(exc)) from exc
     try:
         driver.connect()
     except ConnectionError as exc:

@@ -34,6 +34,13 @@ def test_monitor_names_a_missing_port(capsys):
     assert err.strip() == "tactile monitor: --port /nonexistent/ttyUSB7: no such device"
 
 
+def test_bad_driver_arguments_are_named(capsys):
+    assert main(["monitor", "--port", "", "--duration", "0.1"]) == 2
+    assert "port must be a device path" in capsys.readouterr().err
+    assert main(["monitor", "--port", "/dev/null", "--rate", "0", "--duration", "0.1"]) == 2
+    assert "rate_hz must be > 0" in capsys.readouterr().err
+
+
 def test_bad_shape_and_bad_script_are_named(tmp_path, capsys):
     assert main(["emulate", "--rows", "0"]) == 2
     assert "--rows must be in 1..32, got 0" in capsys.readouterr().err
