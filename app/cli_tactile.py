@@ -6,9 +6,10 @@
   glitch and reconnect counters; ``--duration`` exits after S seconds.
 * ``tactile emulate [--scripted FILE] [--rows --cols] [--duration S]``: starts
   the pty emulator, prints its device path on the first line and serves until
-  Ctrl-C (or S seconds). Without ``--scripted`` a cable-like ridge sweeps
-  slowly across the pad; ``FILE`` (.npy, .json or .yaml) holds a list of
-  ``rows x cols`` volt maps served one per poll, cycling.
+  Ctrl-C (or S seconds). Without ``--scripted`` the pad rests 2 s in the air,
+  then a cable-like ridge sweeps across it and back in 6 s, and again;
+  ``FILE`` (.npy, .json or .yaml) holds a list of ``rows x cols`` volt maps
+  served one per poll, cycling.
 
 Exit status: 0 done, 1 the job failed (no frame arrived), 2 bad input.
 """
@@ -35,6 +36,7 @@ from robot.sim.suntouch_emulator import REST_VOLTS, SUNTouchEmulator
 from robot.suntouch import SUNTouchDriver, SUNTouchStats
 
 RIDGE_VOLTS = 0.6  # drop at the ridge of the emulated cable
+REST_S = 2.0  # each cycle starts with the pad in the air (time to take a bias)
 SWEEP_PERIOD_S = 6.0
 
 
@@ -105,6 +107,7 @@ def _monitor(args: argparse.Namespace) -> int:
     finally:
         driver.close()
     stats = driver.stats()
+    console.line()
     console.print(_stats_line(stats, "closed"))
     return 0 if stats.frames > 0 else 1
 
@@ -112,14 +115,18 @@ def _monitor(args: argparse.Namespace) -> int:
 # -- emulate ----------------------------------------------------------------------------
 def sweeping_ridge(rows: int, cols: int, clock: Callable[[], float] = time.monotonic
                    ) -> Callable[[], np.ndarray]:
-    """Volts of a cable-like ridge sweeping back and forth across the rows."""
+    """Volts of a cable-like ridge sweeping across the rows and back, after a rest in the air."""
     t0 = clock()
     i = np.arange(rows)[:, None] * np.ones((1, cols))
+    rest = np.full((rows, cols), REST_VOLTS)
 
     def source() -> np.ndarray:
-        phase = ((clock() - t0) / SWEEP_PERIOD_S) % 1.0
+        t = (clock() - t0) % (REST_S + SWEEP_PERIOD_S)
+        if t < REST_S:
+            return rest
+        phase = (t - REST_S) / SWEEP_PERIOD_S
         centre = (rows - 1) * (1 - abs(2 * phase - 1))
-        return REST_VOLTS - RIDGE_VOLTS * np.exp(-0.5 * ((i - centre) / 0.6) ** 2)
+        return rest - RIDGE_VOLTS * np.exp(-0.5 * ((i - centre) / 0.6) ** 2)
 
     return source
 

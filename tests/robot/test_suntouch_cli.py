@@ -78,8 +78,11 @@ def test_emulate_prints_its_path_and_serves_a_script(tmp_path):
 def test_default_emulation_is_a_sweeping_ridge():
     t = {"now": 0.0}
     source = sweeping_ridge(6, 2, clock=lambda: t["now"])
+    assert np.all(source() == 2.5)  # at rest first: the monitor can take its bias
+    t["now"] = 2.0
     first = source()
     assert first.shape == (6, 2) and int(np.argmin(first[:, 0])) == 0
-    t["now"] = 3.0  # half a sweep: the ridge is at the far end
+    t["now"] = 5.0  # half a sweep: the ridge is at the far end
     assert int(np.argmin(source()[:, 0])) == 5
     assert source().max() == pytest.approx(2.5, abs=0.01)
+    assert source().min() == pytest.approx(1.9, abs=0.01)
