@@ -15,12 +15,26 @@ Depth (metres, aligned to the colour grid, 0 = no reading):
 ``sigma_z = z**2 * sigma_d / (f * b)`` (``depth_sigma_d_px``,
 ``depth_focal_px``, ``depth_baseline_m``); dropouts at depth discontinuities
 (both sides of a jump > ``edge_jump_m`` between 4-neighbours, dilated to
-``edge_band_px``), at grazing incidence (> ``grazing_deg``), inside glare,
-randomly on dark surfaces (probability ``dark_dropout * (1 - luminance)**4``)
-and outside ``[depth_min_m, depth_max_m]``; optional rounding to 1 mm.
+``edge_band_px``), in the stereo occlusion shadow, at grazing incidence
+(> ``grazing_deg``), inside glare, randomly on dark surfaces (probability
+``dark_dropout * (1 - luminance)**4``) and outside ``[depth_min_m, depth_max_m]``;
+optional rounding to 1 mm.
 
 Ground truth per pixel: ``classes`` (0 background, 1 plane, 2 cable,
-3 occluder) and ``instances`` (cable index + 1 on cable pixels, else 0).
+3 occluder) and ``instances`` (cable index + 1 on cable pixels, else 0);
+``glare`` marks the cable pixels washed out by glare.
+
+Speed (<= 250 ms at 1280 x 720 on 2 cores): rays come from open3d's
+``create_rays_pinhole``; every per-pixel step is a few whole-image float32
+numpy passes; the plane texture is one ``cv2.remap``; the Gaussian noise of
+a frame is a random window into a table drawn once per renderer (i.i.d.
+within a frame, reproducible per seed).
+
+The stereo pair's occlusion shadow is modelled in image space: no depth
+where the second imager (``depth_baseline_m`` to the right) cannot see the
+point, i.e. a band left of near objects as wide as their disparity step.
+Not modelled: cast shadows, specular highlights outside glare patches and the
+lower native resolution of the depth imager.
 """
 
 from __future__ import annotations
@@ -340,6 +354,27 @@ class Renderer:
         np.clip(out, 0, 255, out=out)
         return out.astype(np.uint8)
 
+    def _stereo_shadow(self, z: np.ndarray) -> np.ndarray:
+        """Pixels the second imager (``b`` to the right) cannot see: left of near objects.
+
+        A pixel u is occluded when some u + k has a disparity larger by >= k
+        (disparity ``f b / z`` in colour pixels). Evaluated on a 2x coarser grid.
+        """
+        step = 2
+        zs = z[::step, ::step]
+        fb = np.float32(self.K[0, 0] * self.noise.depth_baseline_m / step)
+        with np.errstate(divide="ignore"):
+            disp = np.where(zs > 0, fb / zs, np.float32(0.0))
+        seen = disp[disp > 0]
+        occluded = np.zeros(zs.shape, bool)
+        if seen.size == 0:
+            return np.zeros(z.shape, bool)
+        k_max = min(int(np.ceil(seen.max() - seen.min())), 128)
+        for k in range(1, k_max + 1):
+            occluded[:, :-k] |= disp[:, k:] - disp[:, :-k] >= k
+        full = np.repeat(np.repeat(occluded, step, axis=0), step, axis=1)
+        return full[: z.shape[0], : z.shape[1]]
+
     def _depth(self, z, valid, n_dot_d, rgb_f, glare, rng) -> np.ndarray:
         nz = self.noise
         drop = ~valid
@@ -355,6 +390,8 @@ class Renderer:
             k = np.ones((2 * nz.edge_band_px - 1,) * 2, np.uint8)
             edge = cv2.dilate(edge.view(np.uint8), k).astype(bool)
         drop |= edge
+        if nz.stereo_shadow:
+            drop |= self._stereo_shadow(z)
         drop |= np.abs(n_dot_d) < self._dir_norm * np.float32(np.cos(np.radians(nz.grazing_deg)))
         drop |= glare
         if nz.dark_dropout > 0:

@@ -41,7 +41,9 @@ angles in keys ending ``_deg`` are degrees, colours are ``[r, g, b]`` in 0-255.
 ``noise`` — ``color_sigma`` (counts), ``depth_sigma_d_px`` (σ_d),
   ``depth_baseline_m`` (b), ``depth_focal_px`` (f of the depth imager),
   ``depth_quantize_mm``, ``edge_jump_m`` and ``edge_band_px`` (dropout at
-  depth discontinuities), ``grazing_deg`` (dropout beyond this incidence),
+  depth discontinuities), ``stereo_shadow`` (no depth where the stereo pair's
+  second imager, ``depth_baseline_m`` to the right, cannot see the point),
+  ``grazing_deg`` (dropout beyond this incidence),
   ``dark_dropout`` (max probability of a depth dropout on a black surface),
   ``depth_min_m``, ``depth_max_m``.
 
@@ -202,6 +204,7 @@ class NoiseSpec(_Strict):
     depth_quantize_mm: bool = True
     edge_jump_m: PositiveLength = 0.008
     edge_band_px: Annotated[int, Field(ge=0, le=5)] = 1
+    stereo_shadow: bool = True
     grazing_deg: Annotated[float, Field(gt=0.0, le=90.0)] = 75.0
     dark_dropout: Annotated[float, Field(ge=0.0, le=1.0)] = 0.03
     depth_min_m: Annotated[float, Field(ge=0.0)] = 0.105

@@ -176,3 +176,29 @@ def test_plane_texture_is_fixed_to_the_plane():
     assert max(diffs) < 4.0  # noise only (sigma 2 / 3 after averaging 9 px)
     # and the texture does vary across the plane
     assert np.ptp(a.rgb[a.classes == CLASS_PLANE][:, 0]) > 15
+
+
+def test_stereo_shadow_left_of_a_near_object():
+    """The second imager sits b to the right: no depth in a band left of the 3 cm block
+    as wide as its disparity step, f b (1/z_top - 1/z_plane), and none on its right."""
+    scene = load_scene("cs2_occluded")
+    world = World.from_scene(scene)
+    r = Renderer(world)
+    T = scene.camera.world_T_camera
+    out = r.render(T)
+    hit = r.cast(r.rays(T))
+    gid = next(i for i, o in enumerate(r.objects) if o.kind == "occluder" and o.index == 1)
+    block = hit["geometry_ids"] == gid
+    z_top = float(np.median(hit["t_hit"][block]))
+    z_plane = float(np.median(hit["t_hit"][(out.classes == CLASS_PLANE)]))
+    band = r.K[0, 0] * scene.noise.depth_baseline_m * (1 / z_top - 1 / z_plane)
+    widths_left, widths_right = [], []
+    rows = np.nonzero(block.any(axis=1))[0]
+    for v in rows[len(rows) // 3 : 2 * len(rows) // 3 : 5]:
+        cols = np.nonzero(block[v])[0]
+        left = out.depth_m[v, cols.min() - 30 : cols.min()][::-1]
+        right = out.depth_m[v, cols.max() + 1 : cols.max() + 31]
+        widths_left.append(int(np.argmax(left > 0)))
+        widths_right.append(int(np.argmax(right > 0)))
+    assert np.median(widths_left) == pytest.approx(band, abs=2.5)
+    assert np.median(widths_right) <= 2  # the discontinuity band only
