@@ -151,7 +151,7 @@ class GuardedMoveHandle:
                     overload := self._c.safety.pad_overload(frame.deformation_m)
                 ):
                     self._begin_stop(t, MotionStatus.FAULT, overload)
-                elif frame is not None and self.predicate(frame):
+                elif frame is not None and self._fires(t, frame):
                     self._extra["trigger_time"] = t
                     self._extra["trigger_frame_time"] = frame.timestamp
                     q = self._c.arm.joint_positions()
@@ -166,6 +166,16 @@ class GuardedMoveHandle:
             return False
 
     # -- internals ---------------------------------------------------------------------------
+    def _fires(self, t: float, frame: TactileFrame) -> bool:
+        """The stop predicate on ``frame``; one that raises stops the move as a fault."""
+        try:
+            return bool(self.predicate(frame))
+        except Exception as e:  # a broken predicate must not leave the arm moving
+            self._begin_stop(
+                t, MotionStatus.FAULT, f"stop predicate raised {type(e).__name__}: {e}"
+            )
+            return False
+
     def _travel(self, q: np.ndarray) -> float:
         p = self._c.kinematics.fk(q, self.plan.line.frame)[:3, 3]
         return float(self.direction @ (p - self.start_position))

@@ -212,3 +212,17 @@ def test_guarded_move_clipped_to_the_depth_limit(cell) -> None:
     assert r.extra["clipped_m"] == pytest.approx(0.04 - 0.024, abs=1e-5)
     # ended at the 4 mm depth allowance below the plane
     assert r.extra["stop_pose"][2, 3] == pytest.approx(SURFACE_Z - 0.01 - 0.004, abs=1e-5)
+
+
+def test_a_predicate_that_raises_stops_the_move_as_a_fault(cell) -> None:
+    clock, arm, _, mc = cell
+    _go_above_surface(clock, mc, height=0.03)
+
+    def broken(frame: TactileFrame) -> bool:
+        raise KeyError("indicator")
+
+    h = mc.guarded_move([0, 0, -1], 0.02, 0.02, broken)
+    run_until_done(clock, h)
+    assert h.result().status == MotionStatus.FAULT
+    assert "stop predicate raised KeyError" in h.result().reason
+    np.testing.assert_allclose(arm.joint_velocities(), 0.0, atol=1e-9)
