@@ -73,6 +73,7 @@ class MotorosEmulator:
         self.mode = 2  # play
         self.error_code = 0
         self.in_error = False
+        self.hold = False  # HOLD pressed: CHECK_MOTION_READY says 5007 (ROBOT_STATUS has no field)
         self.traj_mode = False
         # faults
         self.drop_after_points: int | None = None
@@ -186,6 +187,8 @@ class MotorosEmulator:
             return 5004
         if not self.drives_powered:
             return 5006
+        if self.hold:
+            return 5007
         return None
 
     # -- state port -----------------------------------------------------------------------------
@@ -209,7 +212,7 @@ class MotorosEmulator:
             self._forget("state", sock)
 
     def _status(self) -> RobotStatus:
-        ready = self._not_ready_subcode() is None
+        ready = self._not_ready_subcode() in (None, 5007)
         return RobotStatus(
             drives_powered=int(self.drives_powered),
             e_stopped=int(self.e_stopped),

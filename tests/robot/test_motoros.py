@@ -141,6 +141,14 @@ def test_not_ready_states_are_refused_naming_the_state(cell, state, message) -> 
     assert emu.points == []
 
 
+def test_check_motion_ready_sub_code_is_named(cell) -> None:
+    emu, arm = cell
+    emu.hold = True
+    with pytest.raises(MotorosError, match=r"not ready \(sub-code 5007: hold active\)"):
+        arm.execute(_short_move(arm))
+    assert emu.points == [] and Command.START_TRAJ_MODE not in emu.commands
+
+
 def test_connection_dropped_mid_trajectory_is_a_fault_then_reconnects(cell) -> None:
     emu, arm = cell
     emu.drop_after_points = 3
