@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot.sim.scene import Scene, scene_from_dict
+from robot.sim.scene import Scene, SceneError, scene_from_dict
 from robot.sim.world import World, rest_height
 
 MIN_BEND_RADIUS_M = 0.02
@@ -72,7 +72,10 @@ def _cable(rng: np.random.Generator, i: int, half: np.ndarray) -> dict:
             "color": list(_PALETTE[int(rng.integers(len(_PALETTE)))]),
             "control_points": np.round(pts, 4).tolist(),
         }
-        probe = World.from_scene(scene_from_dict({"name": "probe", "cables": [cable]}))
+        try:
+            probe = World.from_scene(scene_from_dict({"name": "probe", "cables": [cable]}))
+        except SceneError:  # the spline swung out of the plane: draw again
+            continue
         c = probe.cables[0]
         planar = c.plane_uvw[:, :2]  # in-plane bending; crossing lifts add their own bumps
         if 0.25 <= c.length <= 0.45 and _max_curvature(planar) <= 1 / MIN_BEND_RADIUS_M:

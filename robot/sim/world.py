@@ -260,6 +260,15 @@ class World:
         """Build the geometry: centrelines with crossings lifted, connectors, occluders."""
         world_T_plane = scene.world_T_plane()
         uvs = [_centerline_uv(c) for c in scene.cables]
+        half = np.asarray(scene.plane.size) / 2
+        for i, (uv, spec) in enumerate(zip(uvs, scene.cables, strict=True)):
+            out = np.any(np.abs(uv) > half - spec.radius, axis=1)
+            if out.any():
+                k = int(np.argmax(out))
+                raise SceneError(
+                    f"cables.{i}.control_points: the interpolated centreline leaves the plane "
+                    f"near ({uv[k, 0]:.3f}, {uv[k, 1]:.3f}); move the control points inwards"
+                )
         radii = [c.radius for c in scene.cables]
         solver = _CrossingSolver(uvs, radii)
         crossings = solver.solve()

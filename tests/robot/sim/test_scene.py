@@ -138,3 +138,11 @@ def test_camera_pose_looks_down_with_image_up_along_x():
     assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
     assert np.allclose(T[:3, 2], [0, 0, -1])  # optical axis down
     assert np.allclose(-T[:3, 1], [1, 0, 0])  # image up = away from the robot
+
+
+def test_spline_leaving_the_plane_is_named():
+    data = _minimal()
+    # control points inside, but the interpolating spline swings out past v = 0.15
+    data["cables"][0]["control_points"] = [[-0.1, 0.1], [0.1, 0.145], [0.12, 0.0]]
+    with pytest.raises(SceneError, match=r"cables\.0\.control_points: the interpolated"):
+        World.from_scene(scene_from_dict(data))
