@@ -18,7 +18,7 @@ map's maximum), and the map is read there. Prints the confusion matrix (truth x 
 accuracy, the indicator ranges per class and the centroid error (distance
 from the map's centroid to the cable axis, pad frame) of the cable contacts.
 A stress row, not part of the accuracy, presses the bare pad half over the
-support's straight edge. ``--sweep`` adds the accuracy at presses of 0.5-2 mm.
+support's straight edge. ``--sweep`` adds the accuracy at presses of 0.25-2 mm.
 Exit status 1 when accuracy < 99 %.
 
 What makes the paper's t_H = 1.1 mm separate the classes here: ``||H||``
@@ -26,7 +26,8 @@ grows linearly with the press, for cables about 0.6-1.3 x the maximum
 deformation and for the plane ~0.13 x (sensor noise plus the 1 % calibration
 error). At a 2 mm press the classes are 1.28 mm (cable minimum) and 0.27 mm
 (plane maximum) apart in the indicator; at 0.5-1 mm t_H = 1.1 mm misses
-most cables (see ``--sweep``).
+many cables and just past a 0.2 mm touch threshold all of them (cable
+||H|| <= 0.7 mm there; see ``--sweep``).
 """
 
 from __future__ import annotations
@@ -264,17 +265,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tilt-deg", type=float, default=1.0)
     ap.add_argument("--press-mm", type=float, default=2.0,
                     help="maximum taxel deformation at which the map is read, mm")
-    ap.add_argument("--sweep", action="store_true", help="also 0.5, 1.0, 1.5 mm presses")
+    ap.add_argument("--sweep", action="store_true", help="also 0.25-1.5 mm presses")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     r = evaluate(args.n, args.seed, args.t_h, args.tilt_deg, press_m=args.press_mm * 1e-3)
     print(json.dumps(r) if args.json else format_report(r))
     if args.sweep:
-        for press in (0.5, 1.0, 1.5, 2.0):
+        for press in (0.25, 0.5, 1.0, 1.5, 2.0):
             s = evaluate(args.n, args.seed, args.t_h, args.tilt_deg, press_m=press * 1e-3)
             lo = s["indicator_m"]["cable"][0] * 1e3
             hi = s["indicator_m"]["plane"][2] * 1e3
-            print(f"press {press:.1f} mm: accuracy {100 * s['accuracy']:.1f} %, "
+            print(f"press {press:.2f} mm: accuracy {100 * s['accuracy']:.1f} %, "
                   f"cable ||H|| min {lo:.3f} mm, plane ||H|| max {hi:.3f} mm")
     return 0 if r["accuracy"] >= 0.99 else 1
 

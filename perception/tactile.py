@@ -41,8 +41,10 @@ radius 2-8 mm at +-30 deg, ``bench/tactile_confusion.py``) a cable gives
 ``||H||`` of about 0.6-3 x the largest taxel deformation and the bare plane
 about 0.13 x. Read at a 2 mm press of the most compressed taxel, 1000 contacts
 give cable >= 1.26 mm and plane <= 0.27 mm: 100 % correct. At a 1.5 mm press
-98.7 %, at 1 mm 94.8 %, at 0.5 mm 86.7 % (cables fall under t_H). So with the
-paper's t_H the map must be read at ~2 mm (or t_H scaled to ~0.55 x the press).
+98.7 %, at 1 mm 94.8 %, at 0.5 mm 87 %, and just past a 0.2 mm touch
+threshold 50 % (no cable reaches t_H: ||H|| <= 0.7 mm). So with the paper's
+t_H the map must be read at a ~2 mm press of the most compressed taxel (or
+t_H scaled to ~0.55 x the press at which it is read).
 A step (the pad half over the support's edge) reads as a cable: the test
 measures curvature, whatever causes it.
 
