@@ -203,15 +203,17 @@ class SUNTouchDriver:
 
     def frames_since(self, t: float) -> list[TactileFrame]:
         """Buffered frames with a timestamp after ``t``, oldest first."""
-        with self._lock:
+        with self._lock:  # copy out under the lock, build the frames after it
             size = len(self._ts)
-            n = min(self._count, size)
-            start = self._count - n
-            return [
-                self._frame(k % size)
-                for k in range(start, self._count)
-                if self._ts[k % size] > t
-            ]
+            order = np.arange(self._count - min(self._count, size), self._count) % size
+            order = order[self._ts[order] > t]
+            ts, raw = self._ts[order], self._raw[order]
+            volts, deformation = self._volts[order], self._deformation[order]
+        return [
+            TactileFrame(timestamp=float(ts[k]), volts=volts[k], deformation_m=deformation[k],
+                         raw_volts=raw[k])
+            for k in range(len(order))
+        ]
 
     def request_bias(self) -> None:
         """Start a new bias estimate (non-blocking); the old bias is used meanwhile."""
