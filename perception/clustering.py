@@ -110,3 +110,32 @@ def _spread_labels(label: np.ndarray, mask: np.ndarray) -> np.ndarray:
     lut = np.concatenate([[0], label.ravel()[src]])
     out = lut[np.clip(idx, 0, src.size)]
     return np.where(mask, out, 0)
+
+
+def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3) -> Clusters:
+    """Give every small connected piece of a cluster (extent below ``max_extent_px``:
+    a connector, a plug, a highlight) that touches another cluster to the cluster it
+    touches most, so a cable keeps its connectors; clusters left empty disappear."""
+    masks = [m.copy() for m in clusters.masks]
+    if len(masks) < 2:
+        return clusters
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+    for i in range(len(masks)):
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(masks[i].astype(np.uint8),
+                                                               connectivity=8)
+        for c in range(1, n):
+            x, y, w, h, _ = stats[c]
+            if max(w, h) >= max_extent_px:
+                continue
+            x0, y0 = max(0, x - touch_px), max(0, y - touch_px)
+            x1, y1 = x + w + touch_px, y + h + touch_px
+            piece = labels[y0:y1, x0:x1] == c
+            grown = cv2.dilate(piece.astype(np.uint8), k) > 0
+            contact = [int((grown & masks[j][y0:y1, x0:x1]).sum()) if j != i else 0
+                       for j in range(len(masks))]
+            j = int(np.argmax(contact))
+            if contact[j] > 0:
+                masks[j][y0:y1, x0:x1] |= piece
+                masks[i][y0:y1, x0:x1] &= ~piece
+    keep = [i for i, m in enumerate(masks) if m.any()]
+    return Clusters([masks[i] for i in keep], clusters.centres_lab[keep])

@@ -28,10 +28,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from perception.cloud import downsample_and_filter, project_on_plane, resample_chain
-from perception.clustering import Clusters, cluster_cables
+from perception.clustering import Clusters, absorb_fragments, cluster_cables
 from perception.deprojection import (
     InvalidDepthError,
     check_intrinsics,
@@ -212,14 +213,17 @@ def _process_cluster_paper(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarr
 
 def chain_axis_heights(chain_uv: np.ndarray, bridged: np.ndarray, depth_m: np.ndarray | None,
                        K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
-                       window: int = 9) -> np.ndarray:
+                       half_width_px: np.ndarray | None = None, window: int = 9) -> np.ndarray:
     """Height (m) of the cable axis above the plane along an ordered pixel chain.
 
-    The depth at each chain pixel gives the cable's top; axis = top - radius,
-    median-filtered along the chain, never below the radius (resting on the
-    plane). Samples bridged across a crossing and those without depth are
-    interpolated from their neighbours along the chain, so the strand passing
-    over a crossing keeps its lift and the one beneath does not take it.
+    The depth at each chain pixel gives the cable's top; axis = top − local
+    radius, the local radius being the mask's half-width there (distance
+    transform, so a thicker connector is handled) clamped to [0.6, 1.8] ×
+    ``radius``, or ``radius`` without ``half_width_px``. Median-filtered along
+    the chain, never below the local radius (resting on the plane). Samples
+    bridged across a crossing and those without depth are interpolated from
+    their neighbours along the chain, so the strand passing over a crossing
+    keeps its lift and the one beneath does not take it.
     """
     n = chain_uv.shape[0]
     flat = np.full(n, radius)
@@ -234,13 +238,19 @@ def chain_axis_heights(chain_uv: np.ndarray, bridged: np.ndarray, depth_m: np.nd
     rays = np.column_stack([(chain_uv[ok, 0] - K[0, 2]) / K[0, 0],
                             (chain_uv[ok, 1] - K[1, 2]) / K[1, 1], np.ones(int(ok.sum()))])
     top = plane.signed_distance(to_world(rays * z[ok, None], pose))
-    axis = top - radius
+    if half_width_px is not None:
+        r_loc = np.clip(half_width_px[iv[ok], iu[ok]] * z[ok] / K[0, 0],
+                        0.6 * radius, 1.8 * radius)
+    else:
+        r_loc = np.full(int(ok.sum()), radius)
+    axis = top - r_loc
     if axis.size >= window:
         from scipy.ndimage import median_filter
         axis = median_filter(axis, size=window, mode="nearest")
+        r_loc = median_filter(r_loc, size=window, mode="nearest")
+    axis = np.maximum(axis, r_loc)
     idx = np.flatnonzero(ok)
-    heights = np.interp(np.arange(n), idx, axis)
-    return np.maximum(heights, radius)
+    return np.interp(np.arange(n), idx, axis)
 
 
 def _process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
@@ -251,8 +261,11 @@ def _process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.nda
         trace = trace_skeleton(skel, rpx)
     with timer.stage("to_point_cloud"):
         chains_3d, p_skel_parts = [], []
+        half_width = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5) \
+            if depth_m is not None else None
         for chain, bridged in zip(trace.chains, trace.bridged, strict=True):
-            axis_h = chain_axis_heights(chain, bridged, depth_m, K, pose, plane, radius)
+            axis_h = chain_axis_heights(chain, bridged, depth_m, K, pose, plane, radius,
+                                        half_width)
             dep = deproject_pixels(chain, np.zeros((1, 1)), K, pose, plane, use_depth=False,
                                    plane_offset_m=axis_h + radius)
             ok = np.isfinite(dep.points).all(axis=1)
@@ -320,6 +333,8 @@ def run_visual_pipeline(rgb: np.ndarray, depth_m: np.ndarray | None, K: np.ndarr
     with timer.stage("clustering"):
         clusters = cluster_cables(rgb, mask, p.cluster_max_samples, min_cluster_px=p.min_area_px,
                                   seed=p.seed)
+        z = float(np.linalg.norm(plane.point - pose[:3, 3]))
+        clusters = absorb_fragments(clusters, p.min_cable_length_m * K[0, 0] / max(z, 1e-6))
     results: list[ClusterResult] = []
     cables: list[CableResult] = []
     for ci, cmask in enumerate(clusters.masks):
