@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -84,16 +85,22 @@ def main() -> int:
         "renderer_build_s": round(build_s, 3),
         "render_median_ms": round(1000 * float(np.median(render_s)), 1),
         "render_p90_ms": round(1000 * float(np.percentile(render_s, 90)), 1),
+        "render_min_ms": round(1000 * float(render_s.min()), 1),
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "contact_median_ms": {k: round(1000 * float(np.median(v)), 4) for k, v in contact.items()},
     }
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"scene {args.scene}, {renderer.width} x {renderer.height}")
+        print(
+            f"scene {args.scene}, {renderer.width} x {renderer.height}, {os.cpu_count()} CPUs, "
+            f"load average {result['load_average_1min']} (other processes slow it down)"
+        )
         print(f"renderer build       {result['renderer_build_s'] * 1000:.0f} ms")
         print(
             f"render median        {result['render_median_ms']:.1f} ms "
-            f"(p90 {result['render_p90_ms']:.1f} ms, {args.renders} renders; target <= 250)"
+            f"(min {result['render_min_ms']:.1f}, p90 {result['render_p90_ms']:.1f} ms, "
+            f"{args.renders} renders; target <= 250)"
         )
         for k, v in result["contact_median_ms"].items():
             print(f"contact median {k:6s} {v:.4f} ms ({args.contacts} evaluations; target <= 0.5)")
