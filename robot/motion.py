@@ -16,6 +16,10 @@ Results come as :class:`MotionHandle` objects:
   (went its full length untouched), ``cancelled`` or ``fault`` (the tactile
   sensor answered :class:`SensorUnavailable`, or the arm failed).
 
+Motions run one at a time: one asked for while the previous is still running
+(a cancelled motion still braking) is returned at once as a handle that plans
+and starts it when the arm has come to rest (:class:`DeferredMotionHandle`).
+
 The guarded move = the constant-speed line executed on the arm + a monitor
 that, every control cycle (1 kHz), evaluates the stop predicate on
 ``tactile.latest()``. In simulation (a clock with ``add_stepper``) the monitor
@@ -63,6 +67,41 @@ class DoneHandle:
 
     def result(self) -> MotionResult:
         return self._result
+
+
+class DeferredMotionHandle:
+    """A motion asked for while the previous one was still running (a cancelled motion
+    still braking, typically): it is planned and started, from where the arm then is,
+    at the first ``done()``/``result()`` after the previous motion ended. A safety
+    refusal at that point comes back as a ``refused`` result instead of a raise."""
+
+    def __init__(self, previous: MotionHandle, start: Callable[[], MotionHandle]) -> None:
+        self._previous = previous
+        self._start = start
+        self._inner: MotionHandle | None = None
+
+    def _poll(self) -> None:
+        if self._inner is None and self._previous.done():
+            try:
+                self._inner = self._start()
+            except (SafetyError, ValueError, RuntimeError) as e:
+                self._inner = DoneHandle(MotionResult(MotionStatus.REFUSED, str(e)))
+
+    def done(self) -> bool:
+        self._poll()
+        return self._inner is not None and self._inner.done()
+
+    def cancel(self) -> None:
+        if self._inner is None:
+            self._inner = DoneHandle(MotionResult(MotionStatus.CANCELLED, "cancelled before start"))
+        else:
+            self._inner.cancel()
+
+    def result(self) -> MotionResult:
+        self._poll()
+        if self._inner is None:
+            return MotionResult(status="waiting", reason="waiting for the previous motion")
+        return self._inner.result()
 
 
 class PlannedMotionHandle:
@@ -248,6 +287,7 @@ class MotionController:
             raise ValueError("give either limits or acceleration/jerk/control period, not both")
         self.planner = TrajectoryPlanner(kinematics, limits)
         self.control_period_s = self.planner.dt
+        self._last: MotionHandle | None = None
 
     def set_plane(self, point: np.ndarray, normal: np.ndarray) -> None:
         """The support plane estimate for the depth limit (world, metres)."""
@@ -256,6 +296,10 @@ class MotionController:
     # -- motions -----------------------------------------------------------------------------
     def move_joints(self, q_goal: np.ndarray, frame: str = "pad") -> MotionHandle:
         """Time-optimal joint motion to ``q_goal``."""
+        q_goal = self.kinematics.check_q(q_goal, "q_goal")
+        return self._sequenced(lambda: self._move_joints_now(q_goal, frame))
+
+    def _move_joints_now(self, q_goal: np.ndarray, frame: str) -> MotionHandle:
         q0 = self.arm.joint_positions()
         try:
             traj = self.planner.point_to_point(q0, q_goal)
@@ -266,6 +310,10 @@ class MotionController:
 
     def move_to(self, world_T_frame: np.ndarray, frame: str = "pad") -> MotionHandle:
         """Joint-space motion that brings ``frame`` to ``world_T_frame``."""
+        T = np.array(world_T_frame, dtype=float)
+        return self._sequenced(lambda: self._move_to_now(T, frame))
+
+    def _move_to_now(self, world_T_frame: np.ndarray, frame: str) -> MotionHandle:
         q0 = self.arm.joint_positions()
         r = self.kinematics.ik(world_T_frame, frame, q_seed=q0)
         if not r.ok:
@@ -276,12 +324,18 @@ class MotionController:
                     q0,
                 )
             )
-        return self.move_joints(r.q, frame)
+        return self._move_joints_now(r.q, frame)
 
     def move_linear(
         self, world_T_frame: np.ndarray, frame: str = "pad", max_speed_m_s: float | None = None
     ) -> MotionHandle:
         """Straight-line motion of ``frame`` to ``world_T_frame``."""
+        T = np.array(world_T_frame, dtype=float)
+        return self._sequenced(lambda: self._move_linear_now(T, frame, max_speed_m_s))
+
+    def _move_linear_now(
+        self, world_T_frame: np.ndarray, frame: str, max_speed_m_s: float | None
+    ) -> MotionHandle:
         q0 = self.arm.joint_positions()
         plan = self._plan_line(q0, world_T_frame, frame, max_speed_m_s)
         if not isinstance(plan, LinePlan):
@@ -316,6 +370,21 @@ class MotionController:
                 f"guarded_move speed and max_distance must be > 0, got {speed}, {max_distance}"
             )
         d = d / np.linalg.norm(d)
+        return self._sequenced(
+            lambda: self._guarded_move_now(
+                d, speed, max_distance, stop_predicate, frame, clip_to_envelope
+            )
+        )
+
+    def _guarded_move_now(
+        self,
+        d: np.ndarray,
+        speed: float,
+        max_distance: float,
+        stop_predicate: StopPredicate,
+        frame: str,
+        clip_to_envelope: bool,
+    ) -> MotionHandle:
         q0 = self.arm.joint_positions()
         goal = self.kinematics.fk(q0, frame)
         clipped = 0.0
@@ -342,6 +411,16 @@ class MotionController:
         return handle
 
     # -- internals ---------------------------------------------------------------------------
+    def _sequenced(self, start: Callable[[], MotionHandle]) -> MotionHandle:
+        """Start now, or once the previous motion (still braking, say) has ended."""
+        previous = self._last
+        if previous is None or previous.done():
+            handle = start()
+        else:
+            handle = DeferredMotionHandle(previous, start)
+        self._last = handle
+        return handle
+
     def _plan_line(
         self, q0: np.ndarray, goal: np.ndarray, frame: str, speed: float | None
     ) -> LinePlan | DoneHandle:

@@ -226,3 +226,30 @@ def test_a_predicate_that_raises_stops_the_move_as_a_fault(cell) -> None:
     assert h.result().status == MotionStatus.FAULT
     assert "stop predicate raised KeyError" in h.result().reason
     np.testing.assert_allclose(arm.joint_velocities(), 0.0, atol=1e-9)
+
+
+def test_a_motion_asked_for_while_the_arm_brakes_starts_once_it_is_at_rest(cell) -> None:
+    clock, arm, _, mc = cell
+    first = mc.move_joints(NOMINAL_Q_HOME + np.array([0.6, 0.1, 0.0, 0.1, 0.0, 0.1, 0.5]))
+    clock.advance(0.5)
+    first.cancel()  # the arm brakes over the next few cycles
+    n = len(arm.executed)
+    retract = mc.move_linear(_pad_pose([0.40, 0.0, 0.20]))
+    assert not retract.done() and len(arm.executed) == n  # nothing sent while braking
+    run_until_done(clock, retract)
+    assert first.result().status == MotionStatus.CANCELLED
+    assert retract.result().status == MotionStatus.SUCCEEDED
+    # the retract started where the brake ended, at rest
+    np.testing.assert_allclose(arm.executed[-1].positions[0], first.result().q, atol=1e-9)
+    np.testing.assert_allclose(arm.executed[-1].velocities[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(arm.true_frame_pose("pad")[:3, 3], [0.40, 0.0, 0.20], atol=1e-5)
+
+
+def test_a_deferred_motion_that_breaks_the_envelope_comes_back_refused(cell) -> None:
+    clock, arm, _, mc = cell
+    first = mc.move_joints(NOMINAL_Q_HOME + 0.3)
+    second = mc.move_linear(_pad_pose([0.42, 0.0, -0.05]))  # below the box floor
+    run_until_done(clock, second)
+    assert first.result().status == MotionStatus.SUCCEEDED
+    r = second.result()
+    assert r.status == MotionStatus.REFUSED and "workspace_box" in r.reason

@@ -247,3 +247,26 @@ def test_motion_controller_guarded_move_runs_on_the_motoros_arm(order) -> None:
     finally:
         arm.close()
         emu.stop()
+
+
+def test_a_retract_right_after_a_cancel_waits_for_the_controller_to_settle() -> None:
+    from robot.clock import WallClock
+    from robot.motion import MotionController
+    from robot.safety import SafetyEnvelope
+
+    emu = MotorosEmulator("big", q_start=NOMINAL_Q_HOME).start()
+    arm = MotorosArm("127.0.0.1", emu.motion_port, emu.state_port, byte_order="big")
+    try:
+        arm.connect()
+        mc = MotionController(arm, ARM, SafetyEnvelope(ARM), WallClock())
+        first = mc.move_joints(NOMINAL_Q_HOME + np.array([0.3, 0.0, 0.0, 0.1, 0.0, 0.1, 0.3]))
+        time.sleep(0.15)
+        first.cancel()
+        back = mc.move_joints(NOMINAL_Q_HOME)  # no "trajectory still running" error
+        _wait_for(back.done, timeout_s=5.0)
+        assert first.result().status == MotionStatus.CANCELLED
+        assert back.result().status == MotionStatus.SUCCEEDED, back.result().reason
+        np.testing.assert_allclose(arm.joint_positions(), NOMINAL_Q_HOME, atol=1e-5)
+    finally:
+        arm.close()
+        emu.stop()
