@@ -27,6 +27,8 @@ IDEAS = (
     "firm_press",  # the descent stops at press_depth_m of deformation, not at first touch
     "averaged_map",  # the tactile map is the mean of the frames of a dwell_s pause
     "repair_gaps",  # a gap bridged to another endpoint than expected re-pairs the others
+    "splice_order",  # the final order is spliced from the explorations' walks, not re-sorted
+    "touch_registration",  # the visual cloud is shifted onto where the pad felt the cable
 )
 
 
@@ -116,7 +118,8 @@ class ExplorationParams:
     the inspection pass, ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
     (``default``: deformation at which a descent stops; keep it under the
     safety envelope's pad deformation limit), ``dwell_s`` (``default``: the
-    pause whose frames are averaged into the tactile map), ``disabled_ideas``
+    pause whose frames are averaged into the tactile map),
+    ``disabled_ideas``
     (``default`` mode ideas switched off, for ablations; see :data:`IDEAS`).
     """
 

@@ -6,6 +6,7 @@ the point cloud of its stage (``clouds/cable<i>_<stage>.ply``).
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 
 import numpy as np
@@ -13,8 +14,17 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from behaviours.base import Leaf
-from behaviours.state import CableWork, endpoint_tasks
-from perception import cloud, deprojection, ordering, pipeline, skeleton, skeleton_graph, spline
+from behaviours.state import CableWork, endpoint_tasks, splice_walks
+from perception import (
+    cloud,
+    deprojection,
+    ordering,
+    pipeline,
+    registration,
+    skeleton,
+    skeleton_graph,
+    spline,
+)
 from perception.plane import Plane
 from robot.interfaces import RGBDFrame
 
@@ -163,27 +173,70 @@ class DetectEndpoints(_CableLeaf):
 
 
 class MergeTactile(_CableLeaf):
-    """P_merged ← P_sorted ∪ P_tactile."""
+    """P_merged ← P_sorted ∪ P_tactile.
 
-    def step(self) -> Status:
-        c = self.cable
-        c.merged_points = np.vstack([c.sorted_points.reshape(-1, 3), c.tactile_array()])
-        self.save("tactile", c.tactile_array())
-        self.save("merged", c.merged_points)
-        return Status.SUCCESS
-
-
-class SortMerged(_CableLeaf):
-    """Second ``EndpointsDetection`` on P_merged → the ordered points of the cable.
-
-    The ordered points are the longest chain's segments in order (gaps
-    bridged by the spline). FAILURE when nothing can be sorted.
+    ``default`` (idea ``touch_registration``) first shifts the visual points
+    onto where the pad felt the cable next to them
+    (:func:`perception.registration.estimate_planar_offset`): the camera's
+    calibration error, measured by touch.
     """
 
     INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
 
     def step(self) -> Status:
         c = self.cable
+        if self.params.uses("touch_registration") and c.ordering is not None:
+            self._register(c)
+        c.merged_points = np.vstack([c.sorted_points.reshape(-1, 3), c.tactile_array()])
+        self.save("tactile", c.tactile_array())
+        self.save("merged", c.merged_points)
+        return Status.SUCCESS
+
+
+    def _register(self, c) -> None:
+        fit = registration.estimate_planar_offset(
+            list(c.ordering.segments), c.tactile_array(), self.get_input("plane").normal)
+        self.backends.recorder.event(
+            "touch_registration", cable=c.index, offset=fit.offset.tolist(), used=fit.used,
+            rank=fit.rank, rms_before_m=fit.rms_before_m, rms_after_m=fit.rms_after_m)
+        if not fit.applied:
+            return
+        t = fit.offset
+        o = c.ordering
+        c.ordering = dataclasses.replace(
+            o, segments=[s + t for s in o.segments], endpoints=o.endpoints + t,
+            previous_points=o.previous_points + t,
+            gaps=[dataclasses.replace(g, points=g.points + t) for g in o.gaps])
+        c.sorted_points = c.sorted_points + t
+        c.segments = [s + t for s in c.segments]
+        c.endpoints = c.endpoints + t
+        self.feedback_message = f"visual cloud shifted {np.linalg.norm(t) * 1e3:.1f} mm by touch"
+
+
+class SortMerged(_CableLeaf):
+    """Second ``EndpointsDetection`` on P_merged → the ordered points of the cable.
+
+    The ordered points are the longest chain's segments in order (gaps
+    bridged by the spline). ``default`` first splices the visual segments and
+    the explorations' walks (:func:`splice_walks`: the topology the touches
+    found) and re-sorts only when that is not one open chain. FAILURE when
+    nothing can be sorted.
+    """
+
+    INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
+
+    def step(self) -> Status:
+        c = self.cable
+        if self.params.uses("splice_order"):
+            spliced = splice_walks(c)
+            if spliced is not None and len(spliced) >= 2:
+                c.final_points = spliced
+                self.feedback_message = f"spliced {len(c.walks)} walks"
+                self.backends.recorder.save_json(
+                    f"endpoints/cable{c.index}_second.json",
+                    {"mode": "splice", "points": spliced.tolist(),
+                     "walks": [[j, k, len(p), end] for j, k, p, end in c.walks]})
+                return Status.SUCCESS
         o = ordering.detect_endpoints(c.merged_points, self.params.mode,
                                       _ordering_params(self.params.mode),
                                       normal=self.get_input("plane").normal)

@@ -427,16 +427,19 @@ class AddTactilePoint(_StateLeaf):
             self.feedback_message = "not a cable contact"
             return Status.FAILURE
         p_new = st.new_points[0]
-        st.task.cable.tactile_points.append(p_new)
         z = st.plane.normal
+        p = self.params
+        st.task.cable.tactile_points.append(p_new)
+        st.added.append(p_new)
         try:
-            if not self.params.uses("prediction"):
+            if not p.uses("prediction"):
                 st.R_d = geo.orientation_from(z, st.last_point, p_new)
             else:
                 hist = np.vstack([*st.history[-4:], p_new])
-                d = geo.predict_direction(hist, z, target=st.target,
-                                          target_tangent=st.target_tangent,
-                                          step=self.params.delta_y)
+                target = st.target if _ahead(hist, st.target, z) else None
+                d = geo.predict_direction(hist, z, target=target,
+                                          target_tangent=st.target_tangent if target is not None
+                                          else None, step=p.delta_y)
                 st.R_d = geo.orientation_along(z, d)
         except ValueError:
             pass  # p_new coincides with the last point: keep R_d
@@ -447,32 +450,47 @@ class AddTactilePoint(_StateLeaf):
         return Status.SUCCESS
 
 
+def _ahead(history: np.ndarray, target: np.ndarray | None, z: np.ndarray,
+           max_angle: float = np.radians(60.0)) -> bool:
+    """Whether ``target`` lies within ``max_angle`` of the current heading (else ignore it)."""
+    if target is None:
+        return False
+    heading = history[-1] - history[-2]
+    chord = np.asarray(target) - history[-1]
+    heading = heading - (heading @ z) * z
+    chord = chord - (chord @ z) * z
+    n = np.linalg.norm(heading) * np.linalg.norm(chord)
+    return bool(n > 1e-12 and float(heading @ chord) / n > np.cos(max_angle))
+
+
 class CheckStop(_StateLeaf):
     """Stop if p_new is within d_min of another endpoint (which is then no longer one).
 
-    ``default`` also stops within d_min of any visual point of another segment
-    of the cable (the exploration has joined the seen cable). Always SUCCESS.
+    Every endpoint but the start counts, reached ones too (a reached endpoint
+    is no longer a *starting* point, the cable still ends there). ``default``
+    also stops within d_min of any seen point of the cable -- another segment,
+    or its own segment away from the start (a loop) -- the walk has joined the
+    seen cable. Always SUCCESS.
     """
 
     def step(self) -> Status:
         st = self.state
         task, cable = st.task, st.task.cable
-        exclude = set(cable.reached) | {task.index}
-        k = geo.within(st.last_point, cable.endpoints, self.params.d_min, exclude=sorted(exclude))
+        # every endpoint but the start counts (the seed: "at least one endpoint"); a reached
+        # endpoint is no longer a starting point, but the cable still ends there
+        k = geo.within(st.last_point, cable.endpoints, self.params.d_min, exclude=[task.index])
         if k is not None:
             cable.reached.add(k)
             cable.reached.add(task.index)
             st.finish(f"reached endpoint {k}")
+            st.reached = k
             if self.params.uses("repair_gaps"):
                 _repair(cable.partner, task.index, k)
         elif self.params.uses("join_stop"):
-            own = np.asarray(task.history).reshape(-1, 3)
-            others = [s for s in cable.segments if not _same_chain(s, own)]
-            if others:
-                pts = np.vstack(others)
-                if geo.within(st.last_point, pts, self.params.d_min) is not None:
-                    cable.reached.add(task.index)
-                    st.finish("joined a seen segment")
+            seen = _seen_points(cable, task, 3 * self.params.d_min)
+            if len(seen) and geo.within(st.last_point, seen, self.params.d_min) is not None:
+                cable.reached.add(task.index)
+                st.finish("joined a seen segment")
         self.feedback_message = st.reason if st.done else "go on"
         return Status.SUCCESS
 
@@ -486,6 +504,17 @@ def _repair(partner: dict[int, int], j: int, k: int) -> None:
     partner[j], partner[k] = k, j
     if old_j is not None and old_k is not None and old_j not in (j, k) and old_k not in (j, k):
         partner[old_j], partner[old_k] = old_k, old_j
+
+
+def _seen_points(cable, task: EndpointTask, near_m: float) -> np.ndarray:
+    """Visual points of the cable but those of the start's own segment within ``near_m``
+    (along the segment) of the start: joining any of them closes the walk."""
+    own = np.asarray(task.history).reshape(-1, 3)  # the start's segment, endpoint last
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(own[::-1], axis=0), axis=1))]
+    far_own = own[::-1][s > near_m]
+    others = [np.asarray(seg).reshape(-1, 3) for seg in cable.segments
+              if not _same_chain(seg, own)]
+    return np.vstack([far_own, *others]) if (len(far_own) or others) else np.zeros((0, 3))
 
 
 def _same_chain(segment: np.ndarray, chain: np.ndarray) -> bool:
@@ -508,6 +537,7 @@ class RotateSearch(_StateLeaf):
         R = st.schedule.next()
         if R is None:
             st.task.cable.reached.add(st.task.index)
+            st.true_end = True
             st.finish(f"true end: no cable within ±{np.degrees(st.schedule.cone):.0f}°")
         else:
             st.R_d = R
@@ -530,6 +560,8 @@ class ExplorationFinished(_StateLeaf):
             self.feedback_message = "not done"
             return Status.FAILURE
         self.feedback_message = st.reason
+        if st.steps > 0:
+            st.task.cable.walks.append((st.task.index, st.reached, list(st.added), st.true_end))
         self.backends.recorder.event("explore_end", cable=st.task.cable.index,
                                      endpoint=st.task.index, reason=st.reason, steps=st.steps,
                                      t=self.backends.clock.now())

@@ -41,6 +41,9 @@ class CableWork:
     endpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     reached: set[int] = field(default_factory=set)
     partner: dict[int, int] = field(default_factory=dict)  # endpoint -> endpoint across its gap
+    # one per finished exploration: (start endpoint, reached endpoint or None, points in
+    # order, whether it ended at a true end)
+    walks: list[tuple[int, int | None, list[np.ndarray], bool]] = field(default_factory=list)
     tactile_points: list[np.ndarray] = field(default_factory=list)
     touches: int = 0
     reasons: list[str] = field(default_factory=list)
@@ -98,6 +101,9 @@ class ExplorationState:
     done: bool = False
     reason: str = ""
     new_points: list[np.ndarray] = field(default_factory=list)
+    added: list[np.ndarray] = field(default_factory=list)  # this walk's tactile points, in order
+    reached: int | None = None  # the endpoint this walk reached
+    true_end: bool = False  # the walk ended because the bounded search found nothing
 
     def finish(self, reason: str) -> None:
         if not self.done:
@@ -132,3 +138,54 @@ def endpoint_tasks(cable: CableWork, ordering: Ordering) -> list[EndpointTask]:
             target_tangent=None if other is None else -np.asarray(ordering.directions[other]),
         ))
     return tasks
+
+
+def splice_walks(cable: CableWork) -> np.ndarray | None:
+    """The cable's points in order, spliced from its visual segments and tactile walks.
+
+    Segment s of ``cable.ordering`` has endpoints 2s, 2s+1. A walk from
+    endpoint j that reached endpoint k joins j to k through its tactile points
+    (in the order they were felt); a walk that found a true end extends its
+    endpoint by its points; a gap nobody bridged still joins its two
+    endpoints (``cable.partner``), left for the spline to bridge. Walking this
+    graph from an end gives one chain through every segment -- the topology the
+    touches established, which a fresh sort of the merged cloud can get wrong
+    at crossings. Returns None when the graph is not one open chain through
+    all segments (then re-sort instead).
+    """
+    o = cable.ordering
+    if o is None or not o.segments:
+        return None
+    n_end = 2 * len(o.segments)
+    link: dict[int, tuple[int, list[np.ndarray]]] = {}
+    tails: dict[int, list[np.ndarray]] = {}
+    for j, k, pts, true_end in cable.walks:
+        if k is not None and j not in link and k not in link:
+            link[j] = (k, list(pts))
+            link[k] = (j, list(pts)[::-1])
+        elif k is None and pts and true_end:
+            tails[j] = list(pts)
+    for a, b in cable.partner.items():
+        if a not in link and b not in link and a != b:
+            link[a], link[b] = (b, []), (a, [])
+    starts = [e for e in range(n_end) if e not in link]
+    if len(starts) != 2:
+        return None
+    chain: list[np.ndarray] = list(tails.get(starts[0], []))[::-1]
+    e, seen = starts[0], set()
+    while True:
+        s = e // 2
+        if s in seen:
+            return None
+        seen.add(s)
+        seg = np.asarray(o.segments[s])
+        chain.extend(seg if e % 2 == 0 else seg[::-1])
+        out = e ^ 1
+        if out not in link:
+            chain.extend(tails.get(out, []))
+            break
+        e, pts = link[out]
+        chain.extend(pts)
+    if len(seen) != len(o.segments):
+        return None
+    return np.asarray(chain, dtype=float).reshape(-1, 3)
