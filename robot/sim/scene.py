@@ -23,8 +23,8 @@ angles in keys ending ``_deg`` are degrees, colours are ``[r, g, b]`` in 0-255.
 ``occluders`` — list of: ``name``; ``kind`` (``box`` | ``sheet``);
   ``center`` [u, v] plane coordinates; ``yaw_deg`` about the plane normal;
   ``size`` [sx, sy, sz] (a sheet's sz is its thickness); ``elevation``
-  (height of its underside above the plane, ``null`` for a sheet means "rest
-  on whatever lies beneath": 1 mm above the highest cable top under it);
+  (height of its underside above the plane; ``null``: a box stands on the
+  plane, a sheet rests 1 mm above the highest cable top under it);
   ``color``; ``see_through`` (the tactile pad feels through it: paper, cloth;
   defaults to true for sheets, false for boxes).
 
