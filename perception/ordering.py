@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from perception.metrics import point_to_polyline
+
 MODES = ("paper", "default")
 
 
@@ -42,6 +44,8 @@ class OrderingParams:
     gap_angle_weight_m: float = 0.03  # metres of cost per radian of direction mismatch
     direction_span_m: float = 0.02  # arc length over which an end's direction is measured
     min_segment_points: int = 2
+    absorb_max_points: int = 4  # default mode: short segments lying along another one ...
+    absorb_distance_m: float = 0.008  # ... within this distance are duplicates, dropped
 
 
 @dataclass(frozen=True)
@@ -288,6 +292,27 @@ def _link(segments: list[np.ndarray], p: OrderingParams, join_gap_m: float
     return out_segments, out_chains
 
 
+def _absorb_duplicates(segs: list[np.ndarray], p: OrderingParams
+                       ) -> tuple[list[np.ndarray], int]:
+    """Drop short segments whose points all lie within ``absorb_distance_m`` of a
+    longer segment (duplicates left where visual and tactile points overlap, or at
+    a crossing); returns the kept segments and the number of points dropped."""
+    order = sorted(range(len(segs)), key=lambda k: len(segs[k]), reverse=True)
+    kept: list[int] = []
+    dropped = 0
+    for k in order:
+        seg = segs[k]
+        if len(seg) <= p.absorb_max_points and kept:
+            near = any(np.all(point_to_polyline(seg, segs[j]) <= p.absorb_distance_m)
+                       for j in kept)
+            if near:
+                dropped += len(seg)
+                continue
+        kept.append(k)
+    kept.sort()
+    return [segs[k] for k in kept], dropped
+
+
 def ordering_from_segments(segments: list[np.ndarray], mode: str = "default",
                            params: OrderingParams | None = None,
                            normal: np.ndarray | None = None,
@@ -301,6 +326,9 @@ def ordering_from_segments(segments: list[np.ndarray], mode: str = "default",
     if not segs:
         z = np.zeros((0, 3))
         return Ordering([], z, z.copy(), z.copy(), [], [], mode, dropped)
+    if mode == "default":
+        segs, absorbed = _absorb_duplicates(segs, p)
+        dropped += absorbed
     join = p.join_gap_m if mode == "default" else 0.0
     segs, chains_idx = _link(segs, p, join)
     endpoints, directions, previous = [], [], []

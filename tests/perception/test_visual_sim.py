@@ -115,3 +115,31 @@ def test_hidden_boundaries_of_ground_truth_are_where_runs_change():
     cable = truth.cables[0]
     b = hidden_boundaries(cable.centerline, cable.hidden)
     assert b.shape[0] >= 2
+
+
+@pytest.mark.parametrize("name", ["cs1_occluded", "cs2_occluded"])
+def test_second_sort_of_visual_plus_tactile_points_gives_one_curve_per_cable(name):
+    """Algorithm 1's second EndpointsDetection: P_sorted ∪ P_tactile → one curve."""
+    from perception.ordering import detect_endpoints
+    from perception.spline import fit_bspline
+
+    _, truth = rendered(name)
+    res = perceived(name, "default")
+    rng = np.random.default_rng(3)
+    for cable in truth.cables:
+        hidden = np.isin(cable.hidden_by, ["occluder", "glare"])
+        tactile = cable.centerline[hidden][::10]  # one touch every ~10 mm (Δy)
+        tactile = tactile + rng.normal(0, 0.001, tactile.shape)
+        # the cluster this cable belongs to: the one whose points lie nearest to it
+        cr = min((c for c in res.cluster_results if c.ordering.found),
+                 key=lambda c: np.median(np.min(np.linalg.norm(
+                     c.ordering.sorted_points[:, None] - cable.centerline[None, ::5], axis=2),
+                     axis=1)))
+        merged = np.vstack([cr.ordering.sorted_points, tactile])
+        o = detect_endpoints(merged, "default", normal=res.plane.normal)
+        assert len(o.chains) == 1 and len(o.segments) == 1, [len(s) for s in o.segments]
+        spline = fit_bspline(o.chain_points(0))
+        m = evaluate_reconstruction([spline.samples], [cable.centerline],
+                                    truth_endpoints=[cable.endpoints])
+        assert m["topology_ok"] and m["completeness"] >= 0.95
+        assert m["centerline_mean_m"] <= 0.002
