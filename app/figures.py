@@ -176,7 +176,10 @@ class RecordData:
         return _read_jsonl(path)[0]
 
     def cable_indices(self) -> list[int]:
-        """Cables the record knows of: from its clouds, endpoints, cluster masks and result."""
+        """Cables the record holds files of (clouds, endpoints); else those of result.json.
+
+        A colour cluster the pipeline dropped (no clouds) is not a cable here.
+        """
         found: set[int] = set()
         for sub in ("clouds", "endpoints"):
             folder = self.run_dir / sub
@@ -185,11 +188,27 @@ class RecordData:
                     m = _CABLE_FILE.match(p.name)
                     if m:
                         found.add(int(m.group(1)))
-        found.update(self.cluster_indices())
-        res = self._cache.get("result.json") or _quiet_json(self.run_dir / "result.json")
-        if isinstance(res, dict):
-            found.update(range(len(res.get("cables") or [])))
+        if not found:
+            found.update(self.result_cables())
         return sorted(found)
+
+    def result_cables(self) -> dict[int, dict[str, Any]]:
+        """result.json's cable models by cable index.
+
+        A model naming its ``index`` is placed there; otherwise the models are
+        the cables with an interpolated cloud, in index order (how the tree
+        publishes them), or positional when the counts disagree.
+        """
+        res = self._cache.get("result.json") or _quiet_json(self.run_dir / "result.json")
+        cables = [c for c in ((res or {}).get("cables") or []) if isinstance(c, dict)]
+        if cables and all(isinstance(c.get("index"), int) for c in cables):
+            return {c["index"]: c for c in cables}
+        folder = self.run_dir / "clouds"
+        with_curve = sorted(int(m.group(1)) for p in folder.glob("cable*_interpolated.ply")
+                            if (m := _CABLE_FILE.match(p.name))) if folder.is_dir() else []
+        if len(with_curve) == len(cables):
+            return dict(zip(with_curve, cables, strict=True))
+        return dict(enumerate(cables))
 
     def cluster_indices(self) -> list[int]:
         folder = self.run_dir / "masks"
@@ -206,18 +225,17 @@ class RecordData:
 
     def reconstruction(self, cable: int) -> np.ndarray | None:
         """The cable's interpolated points: result.json's, else the interpolated PLY."""
-        res = self._cache.get("result.json") or _quiet_json(self.run_dir / "result.json")
-        cables = (res or {}).get("cables") or []
-        if cable < len(cables):
-            pts = cables[cable].get("points")
+        model = self.result_cables().get(cable)
+        if model is not None:
+            pts = model.get("samples") or model.get("points")
             if pts:
                 return np.asarray(pts, dtype=float).reshape(-1, 3)
-            spline = cables[cable].get("spline")
+            spline = model.get("spline")
             if spline:
                 try:
                     return sample_spline(spline)
                 except (ValueError, KeyError, TypeError) as err:
-                    self._miss(f"result.json cables[{cable}].spline", f"unusable: {err}")
+                    self._miss(f"result.json spline of cable {cable}", f"unusable: {err}")
         return self.stage(cable, "interpolated")
 
 
@@ -440,8 +458,20 @@ def _fig_downsampled(data: RecordData, fig: Figure) -> None:
 
 
 def _sort_segments(sort: dict[str, Any]) -> list[np.ndarray]:
-    return [np.asarray(s, dtype=float).reshape(-1, 3) for s in sort.get("segments") or []
-            if len(s)]
+    """The ordered segments of a sort; a spliced sort (one ordered ``points`` chain) is one."""
+    segs = sort.get("segments")
+    if not segs and sort.get("points"):
+        segs = [sort["points"]]
+    return [np.asarray(s, dtype=float).reshape(-1, 3) for s in segs or [] if len(s)]
+
+
+def _sort_endpoints(sort: dict[str, Any], segments: list[np.ndarray]) -> np.ndarray | None:
+    """A sort's endpoints; a spliced chain's are its two ends."""
+    if sort.get("endpoints"):
+        return np.asarray(sort["endpoints"], dtype=float).reshape(-1, 3)
+    if len(segments) == 1 and len(segments[0]) >= 2:
+        return segments[0][[0, -1]]
+    return None
 
 
 def _draw_sort(data: RecordData, fig: Figure, which: str, fallback_stage: str | None,
@@ -463,8 +493,8 @@ def _draw_sort(data: RecordData, fig: Figure, which: str, fallback_stage: str | 
             ax.scatter(seg[:, 0], seg[:, 1], seg[:, 2], c=order, cmap="viridis", s=10,
                        depthshade=False)
             drawn.append(seg)
-        if sort and sort.get("endpoints"):
-            e = np.asarray(sort["endpoints"], dtype=float).reshape(-1, 3)
+        e = _sort_endpoints(sort, segments) if sort else None
+        if e is not None:
             ax.scatter(e[:, 0], e[:, 1], e[:, 2], color="red", s=60, depthshade=False,
                        label="endpoints", zorder=5)
             drawn.append(e)
@@ -559,8 +589,8 @@ def _fig_merged(data: RecordData, fig: Figure) -> None:
 def _fig_spline(data: RecordData, fig: Figure) -> None:
     ax = _ax3d(fig, 111, "interpolated B-spline")
     drawn = []
-    res = data.result() or {}
-    cables = res.get("cables") or []
+    data.result()
+    models = data.result_cables()
     if not data.cable_indices():
         data.miss_all("clouds/cable*_interpolated.ply")
     for i in data.cable_indices():
@@ -570,7 +600,7 @@ def _fig_spline(data: RecordData, fig: Figure) -> None:
         merged = data.stage(i, "merged")
         if merged is not None and len(merged):
             _scatter(ax, merged, s=6, color="0.55", label="merged points")
-        length = cables[i].get("length_m") if i < len(cables) else None
+        length = (models.get(i) or {}).get("length_m")
         label = f"cable {i}" + (f" ({length * 1000:.0f} mm)" if length else "")
         _line(ax, curve, color=_color(i), lw=2, label=label)
         drawn.append(curve)
@@ -616,8 +646,8 @@ def _fig_error(data: RecordData, fig: Figure) -> None:
         sc = ax.scatter(c[:, 0], c[:, 1], c[:, 2], c=e * 1000, cmap="plasma", vmin=0, vmax=vmax,
                         s=10, depthshade=False)
     fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.12, label="distance to the true centreline [mm]")
-    ax.set_title(f"reconstruction vs ground truth: mean {allerr.mean():.2f} mm, "
-                 f"max {allerr.max():.2f} mm", fontsize=10)
+    ax.set_title(f"reconstruction to the true centreline: mean {allerr.mean():.2f} mm, "
+                 f"max {allerr.max():.2f} mm (one-sided)", fontsize=10)
     _equal_3d(ax, truth + [c for _, c in recon])
     _legend(ax)
 

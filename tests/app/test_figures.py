@@ -142,3 +142,27 @@ def test_spline_evaluation_follows_the_fitted_curve() -> None:
     np.testing.assert_allclose(sample_spline(per_axis, n=400), samples, atol=1e-9)
     # a smoothing spline through 10 mm samples stays within 1 mm of the true curve
     assert centerline_errors(pts, [centerline(n=2401)]).max() < 1e-3
+
+
+def test_cable_numbering_follows_the_files_and_a_spliced_second_sort_draws(tmp_path) -> None:
+    """As the tree writes it: cluster 0 dropped, cable 1 reconstructed, second sort spliced."""
+    import json
+
+    from app.figures import RecordData
+
+    run = build_record(tmp_path / "run")
+    for sub in ("clouds", "endpoints"):
+        for p in (run / sub).glob("cable0_*"):
+            p.rename(p.with_name(p.name.replace("cable0_", "cable1_")))
+    second = run / "endpoints" / "cable1_second.json"
+    chain = json.loads(second.read_text())["segments"][0]
+    second.write_text(json.dumps({"mode": "splice", "points": chain, "walks": [[0, 1, 6, 1]]}))
+    (run / "masks" / "cluster_1.png").write_bytes((run / "masks" / "cluster_0.png").read_bytes())
+    data = RecordData(run)
+    assert data.cable_indices() == [1]
+    assert list(data.result_cables()) == [1]
+    figs = render_figures(run)
+    assert len(figs.produced) == len(FIGURES)
+    assert all(f.missing == [] for f in figs.figures), [f.missing for f in figs.figures]
+    # the spliced chain's two ends are the endpoints drawn in red
+    assert _pixels_near(run / "figures" / "second_sort.png", (255, 0, 0), tol=30) > 30
