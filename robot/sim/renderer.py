@@ -6,7 +6,8 @@ holding the world's meshes. The rays' directions have unit z in the camera
 frame, so ``t_hit`` is the depth z directly.
 
 Colour: Lambert shading ``albedo * (ambient + diffuse * max(0, n . l))`` with
-smooth (barycentric) normals on cables, a procedural low-frequency texture on
+smooth (barycentric) normals on cables plus a Blinn-Phong highlight on their
+insulation, a procedural low-frequency texture on
 the support plane, glare discs washing cable colour out to the plane's, then
 Gaussian per-pixel noise (``color_sigma`` counts) and 8-bit rounding.
 
@@ -305,6 +306,15 @@ class Renderer:
         rgb *= shade[..., None]
         glare_w = np.zeros(classes.shape, np.float32)
         cable = classes == CLASS_CABLE
+        ks = self.lighting.cable_specular
+        if ks > 0 and cable.any():  # glossy insulation: a Blinn-Phong highlight
+            d = rays[cable][:, 3:]
+            view = -d / np.linalg.norm(d, axis=1, keepdims=True)
+            half = view + light
+            half /= np.linalg.norm(half, axis=1, keepdims=True)
+            n = normals[cable] * np.where(n_dot_d[cable] > 0, -1.0, 1.0).astype(np.float32)[:, None]
+            spec = np.maximum(np.einsum("ij,ij->i", n, half), 0.0) ** self.lighting.cable_shininess
+            rgb[cable] += np.float32(ks) * spec[:, None].astype(np.float32)
         if self.world.glare and cable.any():
             points = rays[cable][:, :3] + rays[cable][:, 3:] * z[cable][:, None]
             w = self.glare_weight(points)

@@ -36,7 +36,8 @@ angles in keys ending ``_deg`` are degrees, colours are ``[r, g, b]`` in 0-255.
   ``cx``, ``cy`` (colour intrinsics; depth is aligned to this grid).
 
 ``lighting`` — ``direction`` (world vector towards the light), ``ambient``,
-  ``diffuse``.
+  ``diffuse``, ``cable_specular`` and ``cable_shininess`` (Blinn-Phong
+  highlight along the cables' insulation).
 
 ``noise`` — ``color_sigma`` (counts), ``depth_sigma_d_px`` (σ_d),
   ``depth_baseline_m`` (b), ``depth_focal_px`` (f of the depth imager),
@@ -194,6 +195,8 @@ class LightingSpec(_Strict):
     direction: Vec3 = (0.3, -0.2, 1.0)
     ambient: Annotated[float, Field(ge=0.0, le=1.0)] = 0.35
     diffuse: Annotated[float, Field(ge=0.0, le=1.5)] = 0.65
+    cable_specular: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25
+    cable_shininess: Annotated[float, Field(ge=1.0, le=500.0)] = 30.0
 
 
 class NoiseSpec(_Strict):
