@@ -20,6 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import get_lapack_funcs
+
+# LAPACK's symmetric positive-definite solver, called directly: the 6 x 6 damped
+# normal equations are far too small for numpy.linalg.solve's per-call overhead.
+_POSV = get_lapack_funcs("posv", (np.eye(6),))
+
+
+def _solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    _, x, info = _POSV(A, b, lower=False, overwrite_a=False, overwrite_b=False)
+    if info != 0:
+        return np.linalg.lstsq(A, b, rcond=None)[0]
+    return x
 
 IK_REASONS = ("ok", "out_of_reach", "joint_limits", "did_not_converge")
 
@@ -131,7 +143,7 @@ class DampedLeastSquaresIK:
             J = pin.Jlog6(i_M_d.inverse()) @ J
             JJt = J @ J.T
             JJt[np.diag_indices(6)] += lam2
-            J_pinv = J.T @ np.linalg.solve(JJt, eye6)
+            J_pinv = J.T @ _solve_spd(JJt, eye6)
             dq = p.step_gain * (J_pinv @ err)
             if p.null_space_gain > 0 and norm > p.null_space_below_m:
                 dq += (eye_n - J_pinv @ J) @ (p.null_space_gain * (q_rest - q))
@@ -143,6 +155,56 @@ class DampedLeastSquaresIK:
         pos_err = float(np.linalg.norm(err[:3]))
         rot_err = float(np.linalg.norm(err[3:]))
         return q, pos_err, rot_err, it, pos_err <= tol_p and rot_err <= tol_r
+
+    def track(
+        self,
+        targets: np.ndarray,
+        frame_id: int,
+        q_start: np.ndarray,
+        tolerance: tuple[float, float],
+        max_iterations: int = 10,
+    ) -> tuple[np.ndarray, int | None]:
+        """Follow a dense sequence of poses (N x 4 x 4), each solve seeded by the last.
+
+        The same damped least-squares step as :meth:`solve` (no null-space term, no
+        restarts), with one kinematics pass per iteration serving both the frame
+        pose and its Jacobian: the control-cycle IK of a Cartesian line. Returns
+        the joints (N x nq) and the index of the first pose it could not reach
+        within ``tolerance`` = (m, rad) and the joint limits (None when all were).
+        """
+        model, data = self.model, self.data
+        lam2 = self.params.damping**2
+        tol_p, tol_r = tolerance
+        max_step = self.params.max_step_rad
+        lower, upper = self.lower, self.upper
+        Q = np.empty((len(targets), model.nq))
+        q = np.clip(np.asarray(q_start, dtype=float), lower, upper)
+        reg = lam2 * np.eye(6)
+        for i, T in enumerate(targets):
+            target = pin.SE3(T[:3, :3], T[:3, 3])
+            reached = False
+            for _ in range(max_iterations):
+                pin.computeJointJacobians(model, data, q)
+                pin.updateFramePlacement(model, data, frame_id)
+                i_M_d = data.oMf[frame_id].actInv(target)
+                err = pin.log6(i_M_d).vector
+                if np.dot(err[:3], err[:3]) <= tol_p * tol_p and (
+                    np.dot(err[3:], err[3:]) <= tol_r * tol_r
+                ):
+                    reached = True
+                    break
+                J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL)
+                J = pin.Jlog6(i_M_d.inverse()) @ J
+                dq = J.T @ _solve_spd(J @ J.T + reg, err)
+                biggest = float(np.max(np.abs(dq)))
+                if biggest > max_step:
+                    dq *= max_step / biggest
+                q = np.minimum(np.maximum(q + dq, lower), upper)
+            if not reached:
+                Q[i:] = q
+                return Q, i
+            Q[i] = q
+        return Q, None
 
     def _last_joint_flips(self, seed: np.ndarray) -> list[np.ndarray]:
         """The seed with the last joint (tool roll) turned by ±π/2 and π, kept in limits.

@@ -155,6 +155,21 @@ class SIA5F:
         rest = None if q_rest is None else self.check_q(q_rest, "q_rest")
         return self._ik.solve(T, fid, seed, rest, restarts, tolerance)
 
+    def track(
+        self,
+        world_T_frames: np.ndarray,
+        frame: str,
+        q_start: np.ndarray,
+        tolerance: tuple[float, float] = (1e-9, 1e-8),
+    ) -> tuple[np.ndarray, int | None]:
+        """Control-cycle IK along dense poses (N x 4 x 4) of ``frame``, seeded from
+        ``q_start`` then each solution; see :meth:`robot.ik.DampedLeastSquaresIK.track`."""
+        fid = self._frame_id_or_raise(frame)
+        T = np.asarray(world_T_frames, dtype=float)
+        if T.ndim != 3 or T.shape[1:] != (4, 4):
+            raise ValueError(f"world_T_frames must have shape (N, 4, 4), got {T.shape}")
+        return self._ik.track(T, fid, self.check_q(q_start, "q_start"), tolerance)
+
     # -- reach ------------------------------------------------------------------------
     def _reach_annulus(self) -> tuple[float, float]:
         """Min/max distance shoulder → wrist centre over the elbow (U) range."""

@@ -389,19 +389,15 @@ class TrajectoryPlanner:
         times = self._sample_times(traj.duration)
         S = np.array([traj.at_time(float(t)) for t in times])[:, :, 0]  # (N, 3): σ, σ̇, σ̈
         poses = line.pose(S[:, 0])
-        Q = np.empty((len(times), 7))
-        q = np.asarray(q0, dtype=float)
         k = self.kinematics
         lim = self.limits
-        for i, T in enumerate(poses):
-            r = k.ik(T, line.frame, q_seed=q, q_rest=q, restarts=0, tolerance=_TRACKING_TOL)
-            if not r.ok:
-                raise TrajectoryError(
-                    f"IK failed along the line of {line.frame!r} at σ = {S[i, 0]:.3f} "
-                    f"({r.reason}, {r.position_error_m * 1e3:.2f} mm off)"
-                )
-            q = r.q
-            Q[i] = q
+        Q, failed = k.track(poses, line.frame, q0, _TRACKING_TOL)
+        if failed is not None:
+            off = float(np.linalg.norm(k.fk(Q[failed], line.frame)[:3, 3] - poses[failed][:3, 3]))
+            raise TrajectoryError(
+                f"IK failed along the line of {line.frame!r} at σ = {S[failed, 0]:.3f} "
+                f"({off * 1e3:.2f} mm off: joint limit or singularity)"
+            )
         # deviation of the executed frame from the line, checked on the joint samples
         for i in range(0, len(Q), max(1, len(Q) // 50)):
             A = k.fk(Q[i], line.frame)

@@ -88,3 +88,18 @@ def test_bad_inputs_name_the_problem(arm: SIA5F) -> None:
         SIA5F(tool_frames={"pad": np.diag([1.0, 1.0, -1.0, 1.0])})
     with pytest.raises(FileNotFoundError, match="nothere.urdf"):
         SIA5F(urdf_path="/nothere.urdf")
+
+
+def test_track_follows_dense_poses_and_reports_where_it_fails(arm: SIA5F) -> None:
+    start = arm.fk(NOMINAL_Q_HOME, "pad")
+    poses = np.tile(start, (400, 1, 1))
+    poses[:, 0, 3] += np.linspace(0.0, 0.4, 400)  # x from 0.37 m out to 0.77 m: beyond reach
+    Q, failed = arm.track(poses, "pad", NOMINAL_Q_HOME)
+    assert failed is not None and 10 < failed < 400
+    # it follows the line until the wrist centre is at the arm's full stretch (0.5596 m)
+    stretch = arm.wrist_distance(poses[failed - 1], "pad")
+    assert arm.reach_annulus[1] - 0.005 < stretch <= arm.reach_annulus[1]
+    for i in range(0, failed, 37):
+        np.testing.assert_allclose(arm.fk(Q[i], "pad"), poses[i], atol=1e-8)
+    with pytest.raises(ValueError, match=r"\(N, 4, 4\)"):
+        arm.track(start, "pad", NOMINAL_Q_HOME)
