@@ -29,6 +29,7 @@ IDEAS = (
     "repair_gaps",  # a gap bridged to another endpoint than expected re-pairs the others
     "splice_order",  # the final order is spliced from the explorations' walks, not re-sorted
     "touch_registration",  # the visual cloud is shifted onto where the pad felt the cable
+    "directed_stop",  # stop at an endpoint only when arriving along it (not across, at a crossing)
 )
 
 

@@ -195,7 +195,7 @@ class MergeTactile(_CableLeaf):
 
     def _register(self, c) -> None:
         fit = registration.estimate_planar_offset(
-            list(c.ordering.segments), c.tactile_array(), self.get_input("plane").normal)
+            registration_groups(c, self.params.delta_y), self.get_input("plane").normal)
         self.backends.recorder.event(
             "touch_registration", cable=c.index, offset=fit.offset.tolist(), used=fit.used,
             rank=fit.rank, rms_before_m=fit.rms_before_m, rms_after_m=fit.rms_after_m)
@@ -235,7 +235,7 @@ class SortMerged(_CableLeaf):
                 self.backends.recorder.save_json(
                     f"endpoints/cable{c.index}_second.json",
                     {"mode": "splice", "points": spliced.tolist(),
-                     "walks": [[j, k, len(p), end] for j, k, p, end in c.walks]})
+                     "walks": [[j, k, len(p)] for j, k, p in c.walks]})
                 return Status.SUCCESS
         o = ordering.detect_endpoints(c.merged_points, self.params.mode,
                                       _ordering_params(self.params.mode),
@@ -258,6 +258,28 @@ class FitBSpline(_CableLeaf):
         c.spline = spline.fit_bspline(c.final_points)
         self.save("interpolated", c.spline.samples)
         return Status.SUCCESS
+
+
+def registration_groups(c, delta_y: float, per_end: int = 2) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Visual segments paired with the touches felt right past their endpoints.
+
+    For each exploration walk from endpoint j: its first ``per_end`` points
+    with the segment that ends at j; when it reached endpoint k, its last
+    ``per_end`` points with the segment that ends at k. Only points within
+    ``2.5 Δy`` of that endpoint count (farther ones are beyond what the camera
+    saw next to them).
+    """
+    o = c.ordering
+    groups = []
+    for j, k, pts in c.walks:
+        pts = np.asarray(pts, dtype=float).reshape(-1, 3)
+        for end, near in ((j, pts[:per_end]), (k, pts[-per_end:])):
+            if end is None or end >= 2 * len(o.segments) or not len(near):
+                continue
+            close = np.linalg.norm(near - o.endpoints[end], axis=1) < 2.5 * delta_y
+            if close.any():
+                groups.append((o.segments[end // 2], near[close]))
+    return groups
 
 
 def _ordering_params(mode: str) -> ordering.OrderingParams:

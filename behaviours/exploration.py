@@ -467,7 +467,10 @@ class CheckStop(_StateLeaf):
     """Stop if p_new is within d_min of another endpoint (which is then no longer one).
 
     Every endpoint but the start counts, reached ones too (a reached endpoint
-    is no longer a *starting* point, the cable still ends there). ``default``
+    is no longer a *starting* point, the cable still ends there); ``default``
+    counts an endpoint only when the walk arrives along it (heading within
+    120° of against its outward direction), not when it passes it across, at
+    a crossing. ``default``
     also stops within d_min of any seen point of the cable -- another segment,
     or its own segment away from the start (a loop) -- the walk has joined the
     seen cable. Always SUCCESS.
@@ -478,7 +481,14 @@ class CheckStop(_StateLeaf):
         task, cable = st.task, st.task.cable
         # every endpoint but the start counts (the seed: "at least one endpoint"); a reached
         # endpoint is no longer a starting point, but the cable still ends there
-        k = geo.within(st.last_point, cable.endpoints, self.params.d_min, exclude=[task.index])
+        exclude = [task.index]
+        if self.params.uses("directed_stop") and cable.ordering is not None and len(st.history) > 1:
+            heading = st.history[-1] - st.history[-2]
+            heading = heading / (np.linalg.norm(heading) or 1.0)
+            dirs = np.asarray(cable.ordering.directions)
+            # arriving into endpoint e means heading against its outward direction
+            exclude += [e for e in range(len(dirs)) if float(dirs[e] @ heading) > -0.5]
+        k = geo.within(st.last_point, cable.endpoints, self.params.d_min, exclude=exclude)
         if k is not None:
             cable.reached.add(k)
             cable.reached.add(task.index)
@@ -561,7 +571,9 @@ class ExplorationFinished(_StateLeaf):
             return Status.FAILURE
         self.feedback_message = st.reason
         if st.steps > 0:
-            st.task.cable.walks.append((st.task.index, st.reached, list(st.added), st.true_end))
+            st.task.cable.walks.append((st.task.index, st.reached, list(st.added)))
+            if st.true_end:
+                st.task.cable.true_ends.add(st.task.index)
         self.backends.recorder.event("explore_end", cable=st.task.cable.index,
                                      endpoint=st.task.index, reason=st.reason, steps=st.steps,
                                      t=self.backends.clock.now())

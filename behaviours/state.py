@@ -41,9 +41,9 @@ class CableWork:
     endpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     reached: set[int] = field(default_factory=set)
     partner: dict[int, int] = field(default_factory=dict)  # endpoint -> endpoint across its gap
-    # one per finished exploration: (start endpoint, reached endpoint or None, points in
-    # order, whether it ended at a true end)
-    walks: list[tuple[int, int | None, list[np.ndarray], bool]] = field(default_factory=list)
+    # one per finished exploration: (start endpoint, reached endpoint or None, points in order)
+    walks: list[tuple[int, int | None, list[np.ndarray]]] = field(default_factory=list)
+    true_ends: set[int] = field(default_factory=set)  # endpoints whose walk found a true end
     tactile_points: list[np.ndarray] = field(default_factory=list)
     touches: int = 0
     reasons: list[str] = field(default_factory=list)
@@ -159,11 +159,11 @@ def splice_walks(cable: CableWork) -> np.ndarray | None:
     n_end = 2 * len(o.segments)
     link: dict[int, tuple[int, list[np.ndarray]]] = {}
     tails: dict[int, list[np.ndarray]] = {}
-    for j, k, pts, true_end in cable.walks:
+    for j, k, pts in cable.walks:
         if k is not None and j not in link and k not in link:
             link[j] = (k, list(pts))
             link[k] = (j, list(pts)[::-1])
-        elif k is None and pts and true_end:
+        elif k is None and pts and j in cable.true_ends:
             tails[j] = list(pts)
     for a, b in cable.partner.items():
         if a not in link and b not in link and a != b:

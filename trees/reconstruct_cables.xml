@@ -28,7 +28,7 @@
             <SubTree ID="ExploreEndpoint" name="Explore" endpoint="{endpoint}" plane="{plane}"
                      touch_attempts="{touch_attempts}"/>
           </ForEachItem>
-          <MergeTactile name="Merge" cable="{cable}"/>
+          <MergeTactile name="Merge" cable="{cable}" plane="{plane}"/>
           <SortMerged name="SortMerged" cable="{cable}" plane="{plane}"/>
           <FitBSpline name="FitBSpline" cable="{cable}"/>
         </Sequence>
