@@ -33,6 +33,7 @@ def _solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(A, b, rcond=None)[0]
     return x
 
+
 IK_REASONS = ("ok", "out_of_reach", "joint_limits", "did_not_converge")
 
 
