@@ -113,9 +113,11 @@ def _spread_labels(label: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3) -> Clusters:
-    """Give every small connected piece of a cluster (extent below ``max_extent_px``:
-    a connector, a plug, a highlight) that touches another cluster to the cluster it
-    touches most, so a cable keeps its connectors; clusters left empty disappear."""
+    """Clusters made only of small pieces (every connected piece's extent below
+    ``max_extent_px``: connectors, plugs) give each piece that touches another
+    cluster to the cluster it touches most, so a cable keeps its connectors;
+    clusters left empty disappear. Pieces of a cluster that also holds a long
+    piece (a cable broken by another passing over it) stay where they are."""
     masks = [m.copy() for m in clusters.masks]
     if len(masks) < 2:
         return clusters
@@ -123,6 +125,8 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
     for i in range(len(masks)):
         n, labels, stats, _ = cv2.connectedComponentsWithStats(masks[i].astype(np.uint8),
                                                                connectivity=8)
+        if n > 1 and stats[1:, [cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT]].max() >= max_extent_px:
+            continue
         for c in range(1, n):
             x, y, w, h, _ = stats[c]
             if max(w, h) >= max_extent_px:

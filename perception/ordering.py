@@ -182,6 +182,17 @@ def _sort_segments(points: np.ndarray, p: OrderingParams, paper: bool) -> list[n
 
 # ---------------------------------------------------------------- linking ---
 
+def _trim_overlap(prev: np.ndarray, piece: np.ndarray, span: float) -> np.ndarray:
+    """Drop the leading points of ``piece`` that lie behind the end of ``prev``
+    (ends that overlap side by side, e.g. on both sides of a cable passing over)."""
+    d, _ = _end_direction(prev, True, span)
+    if not np.any(d):
+        return piece
+    ahead = (piece - prev[-1]) @ d > 0
+    first = int(np.argmax(ahead)) if ahead.any() else piece.shape[0]
+    return piece[first:] if first < piece.shape[0] else piece[-1:]
+
+
 def _link(segments: list[np.ndarray], p: OrderingParams, join_gap_m: float
           ) -> tuple[list[np.ndarray], list[list[int]]]:
     """Pair facing segment ends; join pairs closer than ``join_gap_m``.
@@ -206,13 +217,18 @@ def _link(segments: list[np.ndarray], p: OrderingParams, join_gap_m: float
             dist = float(np.linalg.norm(chord))
             if dist > p.max_gap_m:
                 continue
-            if dist < 1e-9:
-                ai = aj = 0.0
+            facing = _angle(di, -dj) if np.any(di) and np.any(dj) else 0.0
+            if dist <= join_gap_m or dist < 1e-9:
+                # close ends (they may even overlap, side by side): only ask that
+                # the two directions continue each other
+                if facing > p.max_gap_angle_rad:
+                    continue
+                cost = dist + p.gap_angle_weight_m * facing
             else:
                 ai, aj = _angle(di, chord), _angle(dj, -chord)
-            if dist > 0.5 * join_gap_m and (ai > p.max_gap_angle_rad or aj > p.max_gap_angle_rad):
-                continue
-            cost = dist + p.gap_angle_weight_m * (ai + aj)
+                if ai > p.max_gap_angle_rad or aj > p.max_gap_angle_rad:
+                    continue
+                cost = dist + p.gap_angle_weight_m * (ai + aj)
             cands.append((cost, i, j, dist))
     cands.sort()
     parent = list(range(n))
@@ -285,7 +301,7 @@ def _link(segments: list[np.ndarray], p: OrderingParams, join_gap_m: float
                 idx_chain.append(len(out_segments) - 1)
                 current = [piece]
             else:
-                current.append(piece)
+                current.append(_trim_overlap(current[-1], piece, p.direction_span_m))
         out_segments.append(np.vstack(current))
         idx_chain.append(len(out_segments) - 1)
         out_chains.append(idx_chain)

@@ -72,8 +72,7 @@ def _densify(polyline: np.ndarray, extend_m: float, step_m: float) -> tuple[np.n
 
 
 def estimate_planar_offset(
-    polylines: list[np.ndarray],
-    tactile_points: np.ndarray,
+    groups: list[tuple[np.ndarray, np.ndarray]],
     normal: np.ndarray,
     *,
     extend_m: float = 0.015,
@@ -81,65 +80,85 @@ def estimate_planar_offset(
     min_points: int = 2,
     iterations: int = 3,
     isotropy: float = 0.25,
-    max_offset_m: float = 0.006,
+    max_offset_m: float = 0.005,
+    min_points_2d: int = 4,
+    min_gain: float = 0.9,
 ) -> PlanarOffset:
-    """The in-plane shift that moves the visual ``polylines`` onto the felt ``tactile_points``.
+    """The in-plane shift that moves the visual curves onto the felt points.
 
-    Tactile points farther than ``max_distance_m`` from the (extended by
-    ``extend_m``) visual curves do not take part (they are where the camera saw
-    nothing to compare with). With fewer than ``min_points`` left, or an
-    estimate beyond ``max_offset_m`` (not a calibration error), no correction
-    is made (rank 0). ``isotropy`` is the smallest ratio of the constraint
-    matrix's singular values for a full 2-D correction.
+    ``groups`` pairs a visual polyline with the tactile points felt next to it
+    (e.g. a segment and the first touches past its endpoint): a point is only
+    ever compared with its own polyline, extended straight by ``extend_m``
+    past its ends, so a touch near a crossing is not matched to the other
+    strand. Points farther than ``max_distance_m`` from their polyline do not
+    take part. With fewer than ``min_points`` left, or an estimate beyond
+    ``max_offset_m`` (that is no calibration error), no correction is made
+    (rank 0), and likewise when the shift does not bring the points closer
+    (RMS distance after > ``min_gain`` × before). ``isotropy`` is the smallest
+    ratio of the constraint matrix's singular values for a full 2-D correction
+    (which also needs ``min_points_2d`` points); otherwise only the
+    best-constrained direction is corrected (rank 1).
     """
     z = np.asarray(normal, dtype=float)
     z = z / np.linalg.norm(z)
-    tac = np.asarray(tactile_points, dtype=float).reshape(-1, 3)
     zero = PlanarOffset(np.zeros(3), 0, 0, float("nan"), float("nan"))
-    dense = [_densify(pl, extend_m, 0.0005) for pl in polylines if len(pl) >= 2]
-    dense = [d for d in dense if len(d[0])]
-    if len(tac) < min_points or not dense:
+    prepared = []
+    for polyline, points in groups:
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        samples, tangents = _densify(np.asarray(polyline, dtype=float), extend_m, 0.0005)
+        if len(pts) and len(samples):
+            prepared.append((cKDTree(samples), samples, tangents, pts))
+    if sum(len(g[3]) for g in prepared) < min_points:
         return zero
-    samples = np.vstack([d[0] for d in dense])
-    tangents = np.vstack([d[1] for d in dense])
-    tree = cKDTree(samples)
-    # an orthonormal basis (e1, e2) of the plane
     e1 = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(z, e1)
+
+    def associate(shift: np.ndarray):
+        rows, res, dist = [], [], []
+        for tree, samples, tangents, pts in prepared:
+            d, idx = tree.query(pts - shift)
+            keep = d < max_distance_m
+            if not keep.any():
+                continue
+            q, tan = samples[idx[keep]] + shift, tangents[idx[keep]]
+            across = np.cross(z, tan)
+            across /= np.linalg.norm(across, axis=1, keepdims=True)
+            res.append(np.einsum("ij,ij->i", pts[keep] - q, across))
+            rows.append(np.column_stack([across @ e1, across @ e2]))
+            dist.append(d[keep])
+        if not rows:
+            return None
+        return np.vstack(rows), np.concatenate(res), np.concatenate(dist)
+
     t = np.zeros(2)
     rms_before = float("nan")
-    used = 0
-    rank = 0
+    used = rank = 0
     for it in range(iterations):
-        shift = t[0] * e1 + t[1] * e2
-        d, idx = tree.query(tac - shift)
-        keep = d < max_distance_m
-        if keep.sum() < min_points:
+        got = associate(t[0] * e1 + t[1] * e2)
+        if got is None or len(got[1]) < min_points:
             return zero
-        q, tan = samples[idx[keep]] + shift, tangents[idx[keep]]
-        across = np.cross(z, tan)
-        across /= np.linalg.norm(across, axis=1, keepdims=True)
-        r = np.einsum("ij,ij->i", tac[keep] - q, across)  # residual across the curve
-        A = np.column_stack([across @ e1, across @ e2])
+        A, r, d = got
         if it == 0:
-            rms_before = float(np.sqrt(np.mean(d[keep] ** 2)))
-        u, s, vt = np.linalg.svd(A, full_matrices=False)
-        if s[0] < 1e-9:
+            rms_before = float(np.sqrt(np.mean(d**2)))
+        u, sv, vt = np.linalg.svd(A, full_matrices=False)
+        if sv[0] < 1e-9:
             return zero
-        if s[-1] / s[0] >= isotropy:
-            dt = vt.T @ ((u.T @ r) / s)
+        if sv[-1] / sv[0] >= isotropy and len(r) >= min_points_2d:
+            dt = vt.T @ ((u.T @ r) / sv)
             rank = 2
         else:  # constrained along one direction only
-            v = vt[0]
-            dt = v * (u[:, 0] @ r) / s[0]
+            dt = vt[0] * (u[:, 0] @ r) / sv[0]
             rank = 1
         t = t + dt
-        used = int(keep.sum())
+        used = len(r)
     offset = t[0] * e1 + t[1] * e2
     if np.linalg.norm(offset) > max_offset_m:
         return zero
-    d, idx = tree.query(tac - offset)
-    keep = d < max_distance_m
-    rms_after = float(np.sqrt(np.mean(d[keep] ** 2))) if keep.any() else float("nan")
+    got = associate(offset)
+    if got is None or len(got[2]) < used:
+        return zero
+    rms_after = float(np.sqrt(np.mean(got[2] ** 2)))
+    if rms_after > min_gain * rms_before:
+        return PlanarOffset(np.zeros(3), used, 0, rms_before, rms_before)
     return PlanarOffset(offset, used, rank, rms_before, rms_after)
