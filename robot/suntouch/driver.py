@@ -42,6 +42,7 @@ _LINK_ERRORS = (serial.SerialException, OSError, termios.error)
 # A late loop (scheduler jitter) polls back to back until it is on schedule
 # again, as long as it is at most this many periods behind.
 _CATCH_UP_PERIODS = 20
+_WRITE_TIMEOUT_S = 0.25
 
 
 @dataclass
@@ -259,7 +260,9 @@ class SUNTouchDriver:
         ser.port = self.port
         ser.baudrate = self.baudrate
         ser.timeout = self.frame_timeout_s
-        ser.write_timeout = self.frame_timeout_s
+        # pyserial raises a write timeout when the thread was merely descheduled past it,
+        # so the poll byte gets a generous one (a full output buffer: a hung device)
+        ser.write_timeout = max(_WRITE_TIMEOUT_S, 10 * self.frame_timeout_s)
         ser.open()
         with contextlib.suppress(*_LINK_ERRORS, ValueError, NotImplementedError, AttributeError):
             ser.set_low_latency_mode(True)  # FTDI adapters; a pty refuses, which is fine
@@ -310,7 +313,12 @@ class SUNTouchDriver:
         if ser.in_waiting:
             ser.reset_input_buffer()
             self._stats.stray_flushes += 1
-        ser.write(POLL)
+        try:
+            ser.write(POLL)
+        except serial.SerialTimeoutException:
+            self._stats.timeouts += 1  # the device does not take our bytes: not an unplug
+            ser.reset_output_buffer()
+            return
         self._stats.polls += 1
         payload = ser.read(self.frame_bytes)
         if len(payload) < self.frame_bytes:
