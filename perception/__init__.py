@@ -1,0 +1,23 @@
+"""Perception: pure computation on numpy / open3d (no I/O, no py_trees, no hardware).
+
+Visual pipeline (Algorithm 1 of the seed up to the endpoints), one module per stage:
+
+* :mod:`perception.segmentation` — ``segment(rgb, depth_m, K, prompt, backend)`` and the
+  backend registry (``classical`` in :mod:`perception.segment_classical`,
+  ``foundation`` in :mod:`perception.segment_foundation` with :mod:`perception.florence`,
+  :mod:`perception.sam2`, :mod:`perception.tokenizer`, :mod:`perception.onnx_session`).
+* :mod:`perception.masks` — binarise, blur, contour removal.
+* :mod:`perception.plane` — ``Plane`` and the RANSAC ``fit_plane``.
+* :mod:`perception.clustering` — HDBSCAN colour clusters.
+* :mod:`perception.skeleton`, :mod:`perception.skeleton_graph` — skeletons and their
+  crossing-aware tracing into ordered chains.
+* :mod:`perception.deprojection` — pixels to world points (depth, or ray ∩ plane).
+* :mod:`perception.cloud` — voxel downsampling, close-point merging, projection.
+* :mod:`perception.ordering` — ``detect_endpoints`` (``paper`` / ``default``).
+* :mod:`perception.spline` — ``fit_bspline``.
+* :mod:`perception.metrics` — ICP RMSE, centreline distances, completeness, topology, IoU.
+* :mod:`perception.pipeline` — ``run_visual_pipeline`` returning every intermediate.
+
+Tactile processing lives in :mod:`perception.tactile`, exploration geometry in
+:mod:`perception.exploration`.
+"""

@@ -194,9 +194,12 @@ def project_to_image(points: np.ndarray, K: np.ndarray, camera_pose: np.ndarray)
     return uv * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
 
 
-def _process_cluster_paper(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
+def process_cluster_paper(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
                            K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
-                           p: VisualParams, timer: _Timer) -> ClusterResult:
+                           p: VisualParams, timer: _Timer | None = None) -> ClusterResult:
+    """The seed's per-cluster stages: skeleton pixels → P_skeleton (depth, or ray ∩
+    plane where depth is missing) → P_down (voxels d_m, merge t_P) → P_proj → sort."""
+    timer = timer or _Timer()
     with timer.stage("to_point_cloud"):
         pix = skeleton_pixels(skel)
         depth = depth_m if depth_m is not None else np.zeros(mask.shape, np.float32)
@@ -253,9 +256,13 @@ def chain_axis_heights(chain_uv: np.ndarray, bridged: np.ndarray, depth_m: np.nd
     return np.interp(np.arange(n), idx, axis)
 
 
-def _process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
+def process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
                              K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
-                             p: VisualParams, timer: _Timer) -> ClusterResult:
+                             p: VisualParams, timer: _Timer | None = None) -> ClusterResult:
+    """The default per-cluster stages: trace the skeleton into chains through
+    crossings → deproject on the plane at the cable's measured height → axis
+    points → resample every ``step_m`` → link across gaps."""
+    timer = timer or _Timer()
     with timer.stage("trace_skeleton"):
         rpx = radius_px(mask, skel)
         trace = trace_skeleton(skel, rpx)
@@ -284,6 +291,22 @@ def _process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.nda
     with timer.stage("endpoints"):
         ordering = ordering_from_segments(chains_ds, "default", p.default_ordering, plane.normal)
     return ClusterResult(mask, skel, radius, p_skel, p_down, p_down, ordering, trace)
+
+
+def process_cluster(cluster_mask: np.ndarray, depth_m: np.ndarray | None, K: np.ndarray,
+                    camera_pose: np.ndarray, plane: Plane,
+                    params: VisualParams | None = None) -> ClusterResult:
+    """Everything after clustering for one cluster (what a ForEach over clusters
+    runs): skeleton, radius, then the mode's stages up to the endpoints."""
+    p = params or VisualParams()
+    K = check_intrinsics(K)
+    pose = np.asarray(camera_pose, dtype=np.float64)
+    mask = np.asarray(cluster_mask, dtype=bool)
+    skel = skeletonize(mask)
+    radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
+    if p.mode == "paper":
+        return process_cluster_paper(mask, skel, depth_m, K, pose, plane, radius, p)
+    return process_cluster_default(mask, skel, depth_m, K, pose, plane, radius, p)
 
 
 def run_visual_pipeline(rgb: np.ndarray, depth_m: np.ndarray | None, K: np.ndarray,
@@ -343,9 +366,9 @@ def run_visual_pipeline(rgb: np.ndarray, depth_m: np.ndarray | None, K: np.ndarr
         with timer.stage("to_point_cloud"):
             radius = cable_radius_m(cmask, skel, depth_m, K, pose, plane)
         if p.mode == "paper":
-            cr = _process_cluster_paper(cmask, skel, depth_m, K, pose, plane, radius, p, timer)
+            cr = process_cluster_paper(cmask, skel, depth_m, K, pose, plane, radius, p, timer)
         else:
-            cr = _process_cluster_default(cmask, skel, depth_m, K, pose, plane, radius, p,
+            cr = process_cluster_default(cmask, skel, depth_m, K, pose, plane, radius, p,
                                           timer)
         results.append(cr)
         with timer.stage("bspline"):

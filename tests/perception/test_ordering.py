@@ -116,3 +116,17 @@ def test_far_apart_segments_are_not_gaps_and_empty_input_is_no_cable():
         detect_endpoints(a, "fancy")
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         detect_endpoints(np.zeros((4, 2)), "paper")
+
+
+def test_default_joins_side_by_side_ends_and_drops_duplicates():
+    # a cable seen in two pieces whose ends overlap by 2 mm, 4 mm apart sideways
+    # (either side of another cable passing over it), plus three duplicate points
+    a = np.column_stack([np.arange(0.0, 0.1001, 0.005), np.zeros(21), np.zeros(21)])
+    b = np.column_stack([np.arange(0.098, 0.2001, 0.005), np.full(21, 0.004), np.zeros(21)])
+    dup = a[5:8] + [0.0, 0.002, 0.0]
+    o = ordering_from_segments([a, b, dup], "default", OrderingParams(join_gap_m=0.012))
+    assert len(o.segments) == 1 and o.gaps == [] and o.dropped_points == 3
+    xs = o.segments[0][:, 0]
+    assert np.all(np.diff(xs) > 0) or np.all(np.diff(xs) < 0)  # trimmed: no step back
+    paper = ordering_from_segments([a, b, dup], "paper")
+    assert len(paper.segments) == 3

@@ -81,3 +81,15 @@ def test_bad_inputs(scene):
     with pytest.raises(ValueError, match="plane must be given"):
         run_visual_pipeline(scene.rgb, None, scene.K, scene.camera_pose,
                             cable_mask=scene.cable_mask)
+
+
+@pytest.mark.parametrize("mode", ["default", "paper"])
+def test_process_cluster_is_the_pipelines_per_cluster_stage(scene, mode):
+    from perception.pipeline import process_cluster
+
+    p = VisualParams(mode=mode)
+    res = run_visual_pipeline(scene.rgb, scene.depth_m, scene.K, scene.camera_pose, p)
+    for mask, cr in zip(res.clusters.masks, res.cluster_results, strict=True):
+        again = process_cluster(mask, scene.depth_m, scene.K, scene.camera_pose, res.plane, p)
+        np.testing.assert_allclose(again.ordering.endpoints, cr.ordering.endpoints)
+        assert again.radius_m == pytest.approx(scene.radius_m, rel=0.25)
