@@ -1,0 +1,77 @@
+"""Endpoint tasks, gap re-pairing and splicing the walks into one ordered cable."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from behaviours.exploration import _repair
+from behaviours.state import CableWork, endpoint_tasks, splice_walks
+from perception.ordering import ordering_from_segments
+
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def line(x0, x1, y=0.0, step=0.005):
+    x = np.arange(x0, x1 + 1e-9, step)
+    return np.column_stack([x, np.full(len(x), y), np.zeros(len(x))])
+
+
+def two_segment_cable():
+    segs = [line(0.0, 0.05), line(0.09, 0.15)]
+    c = CableWork(index=0)
+    o = ordering_from_segments(segs, "default", normal=Z)
+    c.ordering, c.segments, c.endpoints = o, list(o.segments), o.endpoints
+    return c, o
+
+
+def test_endpoint_tasks_know_the_previous_point_and_the_other_side_of_the_gap():
+    c, o = two_segment_cable()
+    tasks = endpoint_tasks(c, o)
+    assert len(tasks) == 4 and len(o.gaps) == 1
+    a, b = o.gaps[0].endpoints
+    assert c.partner == {a: b, b: a}
+    ta = tasks[a]
+    assert np.allclose(ta.target, o.endpoints[b])
+    assert np.allclose(ta.history[-1], ta.point)  # the chain ends at the endpoint
+    assert np.linalg.norm(ta.point - ta.previous_point) < 0.02
+    # the tangent at the target points on into the far segment
+    far = o.segments[b // 2]
+    inward = far[1] - far[0] if b % 2 == 0 else far[-2] - far[-1]
+    assert ta.target_tangent @ inward > 0
+    outer = [t for t in tasks if t.index not in (a, b)]
+    assert all(t.target is None for t in outer)
+
+
+def test_repair_pairs_the_former_partners_of_a_surprising_bridge():
+    partner = {1: 2, 2: 1, 3: 4, 4: 3}
+    _repair(partner, 1, 3)  # 1 was expected to meet 2, but the touches led to 3
+    assert partner == {1: 3, 3: 1, 2: 4, 4: 2}
+    partner = {1: 2, 2: 1}
+    _repair(partner, 1, 2)  # the expected bridge: nothing else changes
+    assert partner == {1: 2, 2: 1}
+
+
+def test_splice_follows_the_walks_through_the_gap_and_extends_true_ends():
+    c, o = two_segment_cable()
+    endpoint_tasks(c, o)
+    a, b = o.gaps[0].endpoints
+    felt = [np.array([x, 0.0, 0.0]) for x in (0.06, 0.07, 0.08)]
+    if o.endpoints[a][0] > o.endpoints[b][0]:
+        felt = felt[::-1]
+    c.walks = [(a, b, felt)]
+    outer = [e for e in range(4) if e not in (a, b)]
+    tail_end = max(outer, key=lambda e: o.endpoints[e][0])
+    c.walks.append((tail_end, None, [np.array([0.16, 0.0, 0.0])]))
+    c.true_ends = {tail_end}
+    chain = splice_walks(c)
+    x = chain[:, 0]
+    assert np.all(np.diff(x) > 0) or np.all(np.diff(x) < 0)  # one monotone pass
+    assert len(chain) == sum(len(s) for s in o.segments) + 3 + 1
+    assert np.isclose(np.max(x), 0.16)
+
+
+def test_splice_refuses_a_graph_that_is_not_one_chain():
+    c, o = two_segment_cable()
+    endpoint_tasks(c, o)
+    c.partner = {}  # nothing joins the two segments
+    assert splice_walks(c) is None
