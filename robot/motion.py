@@ -31,6 +31,7 @@ other arms get ``arm.stop()`` (MotoROS STOP_MOTION).
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Callable
 
@@ -166,7 +167,19 @@ class GuardedMoveHandle:
 
     # -- monitor -----------------------------------------------------------------------------
     def step(self, t: float) -> bool:
-        """One control cycle at time ``t``; returns True once the move is over."""
+        """One control cycle at time ``t``; returns True once the move is over.
+
+        Any error inside the cycle stops the arm and ends the move as a fault, so
+        a failing monitor never leaves the arm moving (nor kills the clock)."""
+        try:
+            return self._step(t)
+        except Exception as e:
+            with contextlib.suppress(Exception):
+                self._c.arm.stop()
+            self._finish(t, MotionStatus.FAULT, f"monitor error {type(e).__name__}: {e}")
+            return True
+
+    def _step(self, t: float) -> bool:
         with self._lock:
             if self._result is not None:
                 return True
@@ -224,9 +237,13 @@ class GuardedMoveHandle:
         self._phase = "stopping"
         arm = self._c.arm
         if getattr(arm, "supports_preempt", False):
-            stop = self._c.planner.stop_along(
-                self.plan, t - self.t_start, q_now=arm.joint_positions()
-            )
+            try:
+                stop = self._c.planner.stop_along(
+                    self.plan, t - self.t_start, q_now=arm.joint_positions()
+                )
+            except TrajectoryError:  # cannot brake along the line: the arm's own stop
+                arm.stop()
+                return
             self.arm_handle = arm.execute(stop.trajectory)
             self._extra["stop_trajectory_s"] = stop.trajectory.duration
         else:

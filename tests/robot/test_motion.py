@@ -253,3 +253,20 @@ def test_a_deferred_motion_that_breaks_the_envelope_comes_back_refused(cell) -> 
     assert first.result().status == MotionStatus.SUCCEEDED
     r = second.result()
     assert r.status == MotionStatus.REFUSED and "workspace_box" in r.reason
+
+
+def test_a_failing_sensor_read_ends_the_move_as_a_fault_and_stops_the_arm(cell) -> None:
+    clock, arm, tactile, mc = cell
+    _go_above_surface(clock, mc, height=0.03)
+    h = mc.guarded_move([0, 0, -1], 0.02, 0.02, touched)
+    clock.advance(0.2)
+
+    def broken() -> TactileFrame:
+        raise OSError("serial port vanished")
+
+    tactile.latest = broken
+    run_until_done(clock, h)
+    assert h.result().status == MotionStatus.FAULT
+    assert "monitor error OSError: serial port vanished" in h.result().reason
+    clock.advance(0.5)
+    np.testing.assert_allclose(arm.joint_velocities(), 0.0, atol=1e-9)
