@@ -256,37 +256,54 @@ def chain_axis_heights(chain_uv: np.ndarray, bridged: np.ndarray, depth_m: np.nd
     return np.interp(np.arange(n), idx, axis)
 
 
+@dataclass(frozen=True)
+class AxisChains:
+    """Default mode's chains in 3-D: the cable's top (P_skeleton) and its axis (P_proj)."""
+
+    top: list[np.ndarray]
+    axis: list[np.ndarray]
+
+
+def axis_chains(trace: SkeletonTrace, mask: np.ndarray, depth_m: np.ndarray | None,
+                K: np.ndarray, camera_pose: np.ndarray, plane: Plane, radius: float,
+                min_chain_length_m: float = 0.015) -> AxisChains:
+    """Default mode's ToPointCloud + ProjectOnPlane: each traced chain's pixels are
+    intersected with the plane lifted to the cable's top (axis height from
+    :func:`chain_axis_heights` + radius: insensitive to depth noise), then
+    projected on the plane along ẑ and lifted to the axis height. Chains shorter
+    than ``min_chain_length_m`` are dropped."""
+    half_width = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5) \
+        if depth_m is not None else None
+    tops, axes = [], []
+    for chain, bridged in zip(trace.chains, trace.bridged, strict=True):
+        axis_h = chain_axis_heights(chain, bridged, depth_m, K, camera_pose, plane, radius,
+                                    half_width)
+        dep = deproject_pixels(chain, np.zeros((1, 1)), K, camera_pose, plane, use_depth=False,
+                               plane_offset_m=axis_h + radius)
+        ok = np.isfinite(dep.points).all(axis=1)
+        if ok.sum() < 2:
+            continue
+        top = dep.points[ok]
+        axis = project_on_plane(top, plane) + np.outer(axis_h[ok], plane.normal)
+        if np.linalg.norm(np.diff(axis, axis=0), axis=1).sum() >= min_chain_length_m:
+            tops.append(top)
+            axes.append(axis)
+    return AxisChains(tops, axes)
+
+
 def process_cluster_default(mask: np.ndarray, skel: np.ndarray, depth_m: np.ndarray | None,
-                             K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
-                             p: VisualParams, timer: _Timer | None = None) -> ClusterResult:
+                            K: np.ndarray, pose: np.ndarray, plane: Plane, radius: float,
+                            p: VisualParams, timer: _Timer | None = None) -> ClusterResult:
     """The default per-cluster stages: trace the skeleton into chains through
-    crossings → deproject on the plane at the cable's measured height → axis
-    points → resample every ``step_m`` → link across gaps."""
+    crossings → :func:`axis_chains` → resample every ``step_m`` → link across gaps."""
     timer = timer or _Timer()
     with timer.stage("trace_skeleton"):
-        rpx = radius_px(mask, skel)
-        trace = trace_skeleton(skel, rpx)
+        trace = trace_skeleton(skel, radius_px(mask, skel))
     with timer.stage("to_point_cloud"):
-        chains_3d, p_skel_parts = [], []
-        half_width = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5) \
-            if depth_m is not None else None
-        for chain, bridged in zip(trace.chains, trace.bridged, strict=True):
-            axis_h = chain_axis_heights(chain, bridged, depth_m, K, pose, plane, radius,
-                                        half_width)
-            dep = deproject_pixels(chain, np.zeros((1, 1)), K, pose, plane, use_depth=False,
-                                   plane_offset_m=axis_h + radius)
-            ok = np.isfinite(dep.points).all(axis=1)
-            if ok.sum() >= 2:
-                p_skel_parts.append(dep.points[ok])
-                chains_3d.append((dep.points[ok], axis_h[ok]))
-        p_skel = np.vstack(p_skel_parts) if p_skel_parts else np.zeros((0, 3))
-    with timer.stage("project_on_plane"):
-        chains_3d = [project_on_plane(c, plane) + np.outer(h, plane.normal)
-                     for c, h in chains_3d]
-        chains_3d = [c for c in chains_3d
-                     if np.linalg.norm(np.diff(c, axis=0), axis=1).sum() >= p.min_chain_length_m]
+        chains = axis_chains(trace, mask, depth_m, K, pose, plane, radius, p.min_chain_length_m)
+        p_skel = np.vstack(chains.top) if chains.top else np.zeros((0, 3))
     with timer.stage("downsample_filter"):
-        chains_ds = [resample_chain(c, p.step_m) for c in chains_3d]
+        chains_ds = [resample_chain(c, p.step_m) for c in chains.axis]
         p_down = np.vstack(chains_ds) if chains_ds else np.zeros((0, 3))
     with timer.stage("endpoints"):
         ordering = ordering_from_segments(chains_ds, "default", p.default_ordering, plane.normal)
