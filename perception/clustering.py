@@ -30,7 +30,7 @@ class Clusters:
         return len(self.masks)
 
 
-def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 2000,
+def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1000,
                    min_cluster_size: int | None = None, lightness_weight: float = 0.35,
                    merge_delta_e: float = 18.0, min_cluster_px: int = 150,
                    blur_px: int = 5, contour_px: int = 2, seed: int = 0) -> Clusters:
@@ -66,7 +66,8 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 2
     mcs = min_cluster_size or max(15, len(sample) // 20)
     labels = np.full(len(sample), -1)
     if len(sample) > mcs:
-        labels = hdbscan.HDBSCAN(min_cluster_size=mcs, min_samples=5).fit_predict(x)
+        labels = hdbscan.HDBSCAN(min_cluster_size=mcs, min_samples=5,
+                                 core_dist_n_jobs=1).fit_predict(x.astype(np.float64))
     ids = [k for k in np.unique(labels) if k >= 0]
     if not ids:
         centres = [x.mean(axis=0)]

@@ -73,7 +73,7 @@ class VisualParams:
     step_m: float = 0.005  # default mode: resampling step along a chain
     blur_kernel_px: int = 5
     min_area_px: int = 150
-    cluster_max_samples: int = 2000
+    cluster_max_samples: int = 1000
     min_cable_length_m: float = 0.05  # clusters whose curves are all shorter are dropped
     min_chain_length_m: float = 0.015
     plane_step_px: int = 6
