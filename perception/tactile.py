@@ -32,7 +32,8 @@ Derivatives are taken in *taxel units* (grid step 1, not divided by
 ``H_ij = ||[[T_xx, T_xy], [T_xy, T_yy]]||_F = sqrt(T_xx**2 + 2 T_xy**2 + T_yy**2)``
 and the indicator is the Frobenius norm of the ``(rows, cols)`` matrix ``H``.
 Constants and planes (a tilted pad on the support) vanish exactly under
-every stencil, so the indicator of a plane contact is sensor noise only.
+every stencil, so the indicator of a plane contact is sensor noise and
+per-taxel calibration error only.
 
 What makes ``t_H = 0.0011 m`` separate a plane from a cable: ``||H||`` grows
 linearly with how hard the pad is pressed. On the simulated pad (pitch 4 mm,
@@ -54,9 +55,10 @@ the row profile of a cable is a smooth ridge (the elastomer spreads the line
 load), so its axis is found by fitting ``b + a exp(-(x - x0)**2 / (2 s**2))``
 to the six rows (``scipy.optimize.curve_fit``); that also places a cable lying
 over an end row, where a plain weighted mean is pulled toward the pad centre.
-On the simulated pad the fit keeps the centroid within 0.55 mm of the cable
-axis for cables anywhere under the pad (a parabola through the peak row and
-its neighbours: 1.5 mm at the end rows). See :func:`contact_centroid`.
+On 500 simulated cable contacts the fit keeps the centroid within 0.55 mm of
+the cable axis when the cable is within 8 mm of the pad centre and 0.85 mm
+when it lies over an end row (a parabola through the peak row and its
+neighbours: 0.8 and 1.5 mm). See :func:`contact_centroid`.
 """
 
 from __future__ import annotations
