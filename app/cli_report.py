@@ -1,4 +1,8 @@
-"""``cabletouch report RUN``: rebuild a run record's figures and ``report.html``."""
+"""``cabletouch report RUN [--embed] [--rerun FILE.rrd]``: rebuild a record's report.
+
+Redraws the figures and ``report.html``; ``--rerun`` also replays the record
+(frames, clouds, touches, pad poses, curves) into a Rerun recording.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +19,27 @@ def _report(args: argparse.Namespace) -> int:
         print(f"cabletouch report: error: not a run record (no manifest.json): {run}",
               file=sys.stderr)
         return 2
+    logger = None
+    if args.rerun is not None:
+        from app.rerun_log import RerunLogger, RerunUnavailable
+
+        if Path(args.rerun).suffix != ".rrd":
+            print(f"cabletouch report: error: --rerun file must end in .rrd: {args.rerun}",
+                  file=sys.stderr)
+            return 2
+        try:
+            logger = RerunLogger(args.rerun, sdk=getattr(args, "rerun_sdk", None))
+        except RerunUnavailable as err:
+            print(f"cabletouch report: error: {err}", file=sys.stderr)
+            return 2
     try:
         out = write_report(run, embed=args.embed)
+        if logger is not None:
+            from app.rerun_log import replay_record
+
+            with logger:
+                counts = replay_record(run, logger)
+            print(f"{args.rerun}: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
     except OSError as err:
         print(f"cabletouch report: error: could not write the report of {run}: {err}",
               file=sys.stderr)
@@ -30,6 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("run", help="run record folder (runs/<time>-<scene>)")
     p.add_argument("--embed", action="store_true",
                    help="embed the PNGs in report.html (one self-contained file)")
+    p.add_argument("--rerun", default=None, metavar="FILE.rrd",
+                   help="also replay the record into a Rerun file (optional extra 'viz')")
     p.set_defaults(func=_report)
 
 

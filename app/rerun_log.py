@@ -32,6 +32,7 @@ import numpy as np
 
 TIMELINE = "robot_time"
 EXTRA_HINT = "pip install 'cabletouch[viz]' (the optional extra 'viz' installs rerun-sdk)"
+LATE_STAGES = ("_tactile", "_merged", "_interpolated")  # clouds made after the exploration
 DECISION_COLORS = {"cable": (44, 160, 44), "plane": (255, 127, 14), "none": (128, 128, 128)}
 
 
@@ -184,3 +185,45 @@ class RerunLogger:
         """A cable's curve (sampled B-spline) as one line strip."""
         p = _points(points, name)
         self._at(t).log(f"world/splines/{_entity(name)}", self._rr.LineStrips3D([p], radii=0.001))
+
+
+def replay_record(run_dir: str | Path, logger: RerunLogger) -> dict[str, int]:
+    """Log a finished (or partial) run record into ``logger``, from its files.
+
+    The frame and the visual clouds at robot time 0 (they come before any
+    motion), every touch (and its pad pose) at its own ``t``, the tactile,
+    merged and interpolated clouds and the cable curves at the run's end
+    (``result.json``'s robot time). Returns how many of each were logged;
+    missing files are skipped.
+    """
+    from app.figures import RecordData
+
+    data = RecordData(run_dir)
+    counts = {"frames": 0, "clouds": 0, "touches": 0, "splines": 0}
+    rgb, K, pose = data.rgb(), data.intrinsics(), data.camera_pose()
+    if rgb is not None and K is not None and pose is not None:
+        depth_mm = data.image("frames/depth.png")
+        depth = (np.asarray(depth_mm, dtype=np.float32) / 1000.0
+                 if depth_mm is not None and depth_mm.shape == rgb.shape[:2]
+                 else np.zeros(rgb.shape[:2], np.float32))
+        logger.log_frame(0.0, rgb, depth, K, pose)
+        counts["frames"] = 1
+    clouds = sorted((data.run_dir / "clouds").glob("*.ply")) if (data.run_dir / "clouds").is_dir() \
+        else []
+    result = data.result() or {}
+    t_end = float(result.get("robot_time_s") or 0.0)
+    for p in clouds:
+        pts = data.cloud(f"clouds/{p.name}")
+        if pts is not None and len(pts):
+            late = p.stem.endswith(LATE_STAGES)
+            logger.log_cloud(t_end if late else 0.0, p.name, pts)
+            counts["clouds"] += 1
+    for touch in data.touches():
+        logger.log_touch(float(touch.get("t") or 0.0), touch)
+        counts["touches"] += 1
+    for index in data.cable_indices():
+        curve = data.reconstruction(index)
+        if curve is not None and len(curve) >= 2:
+            logger.log_spline(t_end, f"cable{index}", curve)
+            counts["splines"] += 1
+    return counts

@@ -138,3 +138,44 @@ def test_bad_shapes_are_named(tmp_path: Path) -> None:
         log.log_pad_pose(0.0, np.eye(3))
     with pytest.raises(ValueError, match="depth_m shape"):
         log.log_frame(0.0, np.zeros((4, 4, 3), np.uint8), np.zeros((3, 4)), np.eye(3), np.eye(4))
+
+
+def test_a_record_replays_into_rerun(tmp_path: Path) -> None:
+    from test_report_synthetic import build_record
+
+    from app.rerun_log import replay_record
+
+    run = build_record(tmp_path / "run")
+    sdk = _fake_sdk()
+    with RerunLogger(tmp_path / "replay.rrd", sdk=sdk) as log:
+        counts = replay_record(run, log)
+    assert counts == {"frames": 1, "clouds": 8, "touches": 12, "splines": 1}
+    logs = _logs(sdk)
+    entities = {c[1] for c in logs}
+    assert {"world/camera", "world/camera/image", "world/camera/image/depth", "world/pad",
+            "world/clouds/cable0_skeleton", "world/clouds/support", "world/splines/cable0",
+            "world/touches/11"} <= entities
+    times = {c[1]: c[3][1] for c in logs if c[3]}
+    assert times["world/clouds/cable0_down"] == 0.0
+    assert times["world/clouds/cable0_merged"] == 83.25  # the run's robot time
+    assert times["world/splines/cable0"] == 83.25
+    depth = next(c[2] for c in logs if c[1] == "world/camera/image/depth")
+    np.testing.assert_allclose(depth.args[0], 0.5, atol=1e-3)  # 16-bit mm back to metres
+
+
+def test_cli_report_rerun_option(tmp_path: Path, capsys) -> None:
+    import argparse
+
+    from test_report_synthetic import build_record
+
+    from app import cli_report
+
+    run = build_record(tmp_path / "run")
+    args = argparse.Namespace(run=str(run), embed=False, rerun=str(tmp_path / "r.rrd"),
+                              rerun_sdk=_fake_sdk())
+    assert cli_report._report(args) == 0
+    assert "1 frames, 8 clouds, 12 touches, 1 splines" in capsys.readouterr().out
+    assert (tmp_path / "r.rrd").is_file()
+    bad = argparse.Namespace(run=str(run), embed=False, rerun=str(tmp_path / "r.txt"))
+    assert cli_report._report(bad) == 2
+    assert "r.txt" in capsys.readouterr().err
