@@ -68,6 +68,23 @@ _KIND_CLASS = {
 }
 
 
+def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per-pixel dot product over the last axis of (H, W, 3) arrays (or with a 3-vector).
+
+    Written as five element-wise passes: no BLAS call, whose threads fight
+    other processes on a busy 2-core machine.
+    """
+    if b.ndim == 1:
+        out = a[..., 0] * b[0]
+        out += a[..., 1] * b[1]
+        out += a[..., 2] * b[2]
+        return out
+    out = a[..., 0] * b[..., 0]
+    out += a[..., 1] * b[..., 1]
+    out += a[..., 2] * b[..., 2]
+    return out
+
+
 @dataclass(frozen=True)
 class Render:
     """One rendered RGB-D frame with its per-pixel ground truth."""
@@ -221,9 +238,9 @@ class Renderer:
         z = hit["t_hit"]
         valid = np.isfinite(z)
         z = np.where(valid, z, np.float32(0.0))
-        classes = self._class_lut[gid]
-        instances = self._instance_lut[gid]
-        normals, n_dot_d = self._normals(hit, gid, classes, world_T_camera)
+        classes = self._lookup(self._class_lut, gid)
+        instances = self._lookup(self._instance_lut, gid)
+        normals, n_dot_d = self._normals(hit, gid, classes, rays[..., 3:])
         rgb_f, glare_w = self._shade(gid, classes, normals, n_dot_d, z, world_T_camera, rays)
         glare = glare_w > 0.5
         rgb = self._add_colour_noise(rgb_f, rng)
@@ -238,12 +255,8 @@ class Renderer:
             np.asarray(world_T_camera, float).copy(),
         )
 
-    def _normals(self, hit, gid, classes, world_T_camera) -> tuple[np.ndarray, np.ndarray]:
-        """Unit normals (smooth on cables) and their dot with the rays (+ve: seen from behind).
-
-        ``n . d`` is formed in the camera frame, ``(n R) . (x_n, y_n, 1)``, on
-        contiguous arrays.
-        """
+    def _normals(self, hit, gid, classes, dirs) -> tuple[np.ndarray, np.ndarray]:
+        """Unit normals (smooth on cables) and their dot with the rays (+ve: seen from behind)."""
         normals = hit["primitive_normals"]
         cable = classes == CLASS_CABLE
         if cable.any():
@@ -256,12 +269,7 @@ class Renderer:
             if not normals.flags.writeable:
                 normals = normals.copy()
             normals[cable] = n
-        R = np.asarray(world_T_camera, dtype=np.float32)[:3, :3]
-        n_cam = (normals.reshape(-1, 3) @ R).reshape(normals.shape)
-        n_dot_d = n_cam[..., 0] * self._xn[None, :]
-        n_dot_d += n_cam[..., 1] * self._yn[:, None]
-        n_dot_d += n_cam[..., 2]
-        return normals, n_dot_d
+        return normals, _dot3(normals, dirs)
 
     def _plane_texture(self, z: np.ndarray, world_T_camera: np.ndarray) -> np.ndarray:
         """Texture factor at every pixel's hit, as if it were on the plane (H, W) float32.
@@ -293,7 +301,7 @@ class Renderer:
     def _shade(self, gid, classes, normals, n_dot_d, z, world_T_camera, rays):
         light = np.asarray(self.lighting.direction, np.float32)
         light /= np.linalg.norm(light)
-        shade = (normals.reshape(-1, 3) @ light).reshape(classes.shape)
+        shade = _dot3(normals, light)
         np.negative(shade, out=shade, where=n_dot_d > 0)  # faces seen from behind
         np.maximum(shade, 0.0, out=shade)
         shade *= np.float32(self.lighting.diffuse)
@@ -302,29 +310,44 @@ class Renderer:
         tex = self._plane_texture(z, world_T_camera)
         np.copyto(tex, np.float32(1.0), where=classes != CLASS_PLANE)
         shade *= tex
-        rgb = self._albedo_lut[gid]
+        rgb = self._lookup(self._albedo_lut, gid)
         rgb *= shade[..., None]
         glare_w = np.zeros(classes.shape, np.float32)
-        cable = classes == CLASS_CABLE
+        cable = np.flatnonzero(classes == CLASS_CABLE)  # a few % of the pixels
+        if len(cable) == 0:
+            return rgb, glare_w
+        flat_rgb = rgb.reshape(-1, 3)
+        ray = rays.reshape(-1, 6)[cable]
         ks = self.lighting.cable_specular
-        if ks > 0 and cable.any():  # glossy insulation: a Blinn-Phong highlight
-            d = rays[cable][:, 3:]
-            view = -d / np.linalg.norm(d, axis=1, keepdims=True)
-            half = view + light
+        if ks > 0:  # glossy insulation: a Blinn-Phong highlight
+            d = ray[:, 3:]
+            half = light - d / np.linalg.norm(d, axis=1, keepdims=True)
             half /= np.linalg.norm(half, axis=1, keepdims=True)
-            n = normals[cable] * np.where(n_dot_d[cable] > 0, -1.0, 1.0).astype(np.float32)[:, None]
+            facing = np.where(n_dot_d.reshape(-1)[cable] > 0, -1.0, 1.0).astype(np.float32)
+            n = normals.reshape(-1, 3)[cable] * facing[:, None]
             spec = np.maximum(np.einsum("ij,ij->i", n, half), 0.0) ** self.lighting.cable_shininess
-            rgb[cable] += np.float32(ks) * spec[:, None].astype(np.float32)
-        if self.world.glare and cable.any():
-            points = rays[cable][:, :3] + rays[cable][:, 3:] * z[cable][:, None]
+            flat_rgb[cable] += np.float32(ks) * spec[:, None].astype(np.float32)
+        if self.world.glare:
+            points = ray[:, :3] + ray[:, 3:] * z.reshape(-1)[cable][:, None]
             w = self.glare_weight(points)
-            glare_w[cable] = w
+            glare_w.reshape(-1)[cable] = w
             n = self.world.plane_normal
             plane_rgb = self._albedo_lut[self._plane_gid] * (
                 self.lighting.ambient + self.lighting.diffuse * max(float(n @ light), 0.0)
             )
-            rgb[cable] = (1 - w[:, None]) * rgb[cable] + w[:, None] * plane_rgb
+            flat_rgb[cable] = (1 - w[:, None]) * flat_rgb[cable] + w[:, None] * plane_rgb
         return rgb, glare_w
+
+    def _lookup(self, lut: np.ndarray, gid: np.ndarray) -> np.ndarray:
+        """``lut[gid]`` for (H, W) geometry ids: cv2.LUT (multi-threaded) when ids fit a byte."""
+        if len(lut) > 256 or lut.dtype not in (np.uint8, np.uint16, np.float32):
+            return lut[gid]
+        table = np.zeros((256, *lut.shape[1:]), lut.dtype)
+        table[: len(lut)] = lut
+        g8 = gid.astype(np.uint8)
+        if lut.ndim == 1:
+            return cv2.LUT(g8, table)
+        return cv2.LUT(cv2.merge([g8] * lut.shape[1]), table.reshape(256, 1, -1))
 
     def glare_weight(self, points: np.ndarray) -> np.ndarray:
         """How much glare washes out cable surface points (N, 3): 0 none .. strength.
@@ -405,7 +428,7 @@ class Renderer:
         drop |= np.abs(n_dot_d) < self._dir_norm * np.float32(np.cos(np.radians(nz.grazing_deg)))
         drop |= glare
         if nz.dark_dropout > 0:
-            luminance = rgb_f @ np.array([0.299, 0.587, 0.114], np.float32)
+            luminance = _dot3(rgb_f, np.array([0.299, 0.587, 0.114], np.float32))
             p = nz.dark_dropout * (1.0 - np.clip(luminance, 0, 1)) ** 4
             drop |= rng.random(z.shape, dtype=np.float32) < p
         sigma = z * z * np.float32(nz.depth_sigma_d_px / (nz.depth_focal_px * nz.depth_baseline_m))
