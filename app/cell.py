@@ -42,6 +42,7 @@ class Cell:
     ground_truth: dict | None = None
     world: Any = None
     extras: list[Any] = field(default_factory=list)  # emulators etc. closed after the devices
+    safe_stop_report: dict | None = None  # how the arm was left after an interrupt
 
     def connect(self) -> None:
         for dev in (self.arm, self.camera, self.tactile):

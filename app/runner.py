@@ -101,8 +101,13 @@ def scene_label(scene: str) -> str:
 
 
 def run_reconstruction(opts: RunOptions,
-                       on_progress: Callable[[Progress], None] | None = None) -> RunOutcome:
-    """Run the reconstruction task once and return how it ended."""
+                       on_progress: Callable[[Progress], None] | None = None,
+                       *, cell_hook: Callable[[Cell], None] | None = None) -> RunOutcome:  # noqa: F821
+    """Run the reconstruction task once and return how it ended.
+
+    ``cell_hook`` is called with the connected cell before the tree is built
+    (fault injection in tests, extra devices of a composed task).
+    """
     from app.cell import build_real_cell, build_sim_cell
     from behaviours.backends import Backends
     from trees.builder import build_tree
@@ -133,6 +138,8 @@ def run_reconstruction(opts: RunOptions,
         if cell.ground_truth is not None:
             record.save_json("ground_truth.json", cell.ground_truth)
         cell.connect()
+        if cell_hook is not None:
+            cell_hook(cell)
         if opts.rerun is not None:
             from app.rerun_log import RerunLogger
 
@@ -167,6 +174,8 @@ def run_reconstruction(opts: RunOptions,
                   "mode": cfg.parameters.mode, "cables": [], "metrics": None, "touches": 0,
                   "robot_time_s": cell.clock.now() if cell and cell.simulated else None,
                   "wall_time_s": time.perf_counter() - wall_start}
+    if cell is not None and cell.safe_stop_report is not None:
+        record.event("safe_stop", **cell.safe_stop_report)
     record.event("end", status=status, reason=reason)
     record.finish(result)
     record.close()
@@ -316,7 +325,7 @@ def _safe_stop(cell: Cell, cfg: CellConfig) -> None:  # noqa: F821
         return
     try:
         for _ in range(1000):  # let the jerk-limited stop finish
-            if not getattr(cell.arm, "moving", lambda: False)():
+            if np.abs(cell.arm.joint_velocities()).max() < 1e-6:
                 break
             cell.clock.advance(cfg.run.tick_period_s)
         pose = cell.kinematics.fk(cell.arm.joint_positions(), "pad")
@@ -326,6 +335,8 @@ def _safe_stop(cell: Cell, cfg: CellConfig) -> None:  # noqa: F821
             if handle.done():
                 break
             cell.clock.advance(cfg.run.tick_period_s)
+        speed = float(np.abs(cell.arm.joint_velocities()).max())
+        cell.safe_stop_report = {"retract": handle.result().status, "max_joint_speed": speed}
         log.info("after the interrupt the pad retracted: %s", handle.result().status)
     except Exception:
         log.exception("retract after interrupt failed")

@@ -161,23 +161,31 @@ class ComputeExplorationPoint(_StateLeaf):
 class MoveAbove(_MotionLeaf):
     """Go to the safe height over the exploration point, orientation R_d.
 
-    If the pad may be down (after a touch), it first rises straight up to the
-    safe height (no lateral move near the plane). RUNNING while moving;
-    SUCCESS there; FAILURE "unreachable: …" (IK/limits, nothing moved) or
-    "fault: …". Preempted: the motion is cancelled.
+    Every move is a straight line, so the pad never dips toward the plane (a
+    joint-space move between two poses above the plane can): if the pad may
+    be down (after a touch) it first rises straight up to the safe height; the
+    first step of an endpoint (the pad comes from elsewhere) goes over at
+    ``transit_height_m`` and comes down onto the safe height. RUNNING while
+    moving; SUCCESS there; FAILURE "unreachable: …" (IK/limits, nothing
+    moved) or "fault: …". Preempted: the motion is cancelled.
     """
 
     def motions(self) -> list:
         st = self.state
         mc, frame = self.backends.motion, self.backends.pad_frame
+        n = st.plane.normal
         queue = []
         if st.pad_down and st.contact_pose is not None:
             lift = st.contact_pose.copy()
-            lift[:3, 3] = (geo.project_on_plane(lift[:3, 3], st.plane.point, st.plane.normal)
-                           + self.params.safe_height_m * st.plane.normal)
+            lift[:3, 3] = (geo.project_on_plane(lift[:3, 3], st.plane.point, n)
+                           + self.params.safe_height_m * n)
             queue.append(lambda: mc.move_linear(lift, frame))
         pose = st.pose_above
-        queue.append(lambda: mc.move_to(pose, frame))
+        if st.steps <= 1 and not st.pad_down:
+            over = pose.copy()
+            over[:3, 3] = st.target_point + self.params.transit_height_m * n
+            queue.append(lambda: mc.move_linear(over, frame))
+        queue.append(lambda: mc.move_linear(pose, frame))
         return queue
 
     def finished(self) -> Status:
@@ -207,7 +215,10 @@ class BiasTactile(_StateLeaf):
             latest = sensor.latest()
             if isinstance(latest, SensorUnavailable):
                 return self.fail_as("sensor", f"sensor unavailable: {latest.reason}")
-            sensor.compute_bias()
+            try:
+                sensor.compute_bias()
+            except (TimeoutError, OSError, RuntimeError) as e:
+                return self.fail_as("sensor", f"sensor unavailable: {e}")
             self._biased = True
             self._t_bias = self.backends.clock.now()
             return Status.RUNNING

@@ -1,0 +1,152 @@
+"""Faults in the simulated cell, end to end: sensor stalls, unreachable points, SIGINT."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from app.records import load_record
+from app.runner import RunOptions, run_reconstruction
+from robot.interfaces import MotionResult, MotionStatus, SensorUnavailable
+from robot.motion import DoneHandle
+
+
+class StallingSensor:
+    """Wraps a tactile sensor; stalls for ``duration`` s of robot time from its first re-bias.
+
+    The pad is re-biased in the air before every touch, so the stall hits the
+    first touch of the first exploration and every retry of it.
+    """
+
+    def __init__(self, inner, clock, duration: float) -> None:
+        self.inner, self.clock, self.duration = inner, clock, duration
+        self.t0: float | None = None
+        self.stalled_reads = 0
+
+    def _stalled(self) -> bool:
+        return self.t0 is not None and self.t0 <= self.clock.now() < self.t0 + self.duration
+
+    def latest(self):
+        if self._stalled():
+            self.stalled_reads += 1
+            return SensorUnavailable(since=self.t0, reason="serial stall (injected)")
+        return self.inner.latest()
+
+    def frames_since(self, t):
+        return [] if self._stalled() else self.inner.frames_since(t)
+
+    def compute_bias(self):
+        if self.t0 is None:
+            self.t0 = self.clock.now()
+        if self._stalled():
+            self.stalled_reads += 1
+            raise TimeoutError("tactile sensor unavailable (injected stall)")
+        return self.inner.compute_bias()
+
+    def connect(self):
+        return self.inner.connect()
+
+    def close(self):
+        return self.inner.close()
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def _events(outcome, kind):
+    return [e for e in load_record(outcome.record_dir).events if e["kind"] == kind]
+
+
+@pytest.mark.slow
+def test_sensor_stall_abandons_the_endpoint_and_the_run_goes_on(tmp_path):
+    holder = {}
+
+    def hook(cell):
+        # stalls as the first exploration starts, long enough for every retry of one touch
+        s = StallingSensor(cell.tactile, cell.clock, duration=1.0)
+        cell.tactile = s
+        cell.motion.tactile = s
+        holder["sensor"] = s
+
+    outcome = run_reconstruction(RunOptions(scene="cs2_clear", out_dir=tmp_path / "run"),
+                                 cell_hook=hook)
+    assert outcome.ok, outcome.reason  # the run continues and completes
+    assert holder["sensor"].stalled_reads > 0
+    ends = _events(outcome, "explore_end")
+    abandoned = [e for e in ends if e["reason"].startswith("abandoned")]
+    assert abandoned, ends
+    assert any("unavailable" in e["reason"] or "fault" in e["reason"] for e in abandoned)
+    # the pad was retracted after the abandoned endpoint
+    rec = load_record(outcome.record_dir)
+    kinds = [e["kind"] for e in rec.events]
+    i = next(i for i, e in enumerate(rec.events)
+             if e["kind"] == "explore_end" and e["reason"].startswith("abandoned"))
+    assert "retract" in kinds[i:]
+    # later endpoints were explored normally after the stall
+    assert any(not e["reason"].startswith("abandoned") for e in ends)
+    assert outcome.result["touches"] > 0
+
+
+@pytest.mark.slow
+def test_unreachable_exploration_points_are_skipped_with_a_reason(tmp_path):
+    def hook(cell):
+        """The arm cannot reach beyond y < -0.09 m (as if an obstacle stood there)."""
+        mc = cell.motion
+        for name in ("move_to", "move_linear"):
+            inner = getattr(mc, name)
+
+            def wrapped(T, frame="pad", *a, _inner=inner, **k):
+                if frame == "pad" and T[1, 3] < -0.09:
+                    return DoneHandle(MotionResult(MotionStatus.UNREACHABLE,
+                                                   "out_of_reach: beyond y -0.09 m",
+                                                   cell.arm.joint_positions()))
+                return _inner(T, frame, *a, **k)
+
+            setattr(mc, name, wrapped)
+
+    outcome = run_reconstruction(RunOptions(scene="cs1_clear", out_dir=tmp_path / "run"),
+                                 cell_hook=hook)
+    assert outcome.ok, outcome.reason
+    skipped = _events(outcome, "skip_point")
+    assert skipped and all("unreachable" in e["reason"] for e in skipped)
+    assert all(e["point"][1] < -0.085 for e in skipped)
+
+
+@pytest.mark.slow
+def test_sigint_stops_the_arm_and_leaves_a_readable_record(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "-q", "run", "--scene", "cs2_clear", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            ev = out / "events.jsonl"
+            if ev.exists() and "explore_start" in ev.read_text():
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail("the run never started exploring")
+        os.kill(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    rec = load_record(out)
+    assert rec.complete and rec.result["status"] == "interrupted"
+    stop = [e for e in rec.events if e["kind"] == "safe_stop"]
+    assert stop and stop[0]["max_joint_speed"] < 1e-6  # the arm is at rest
+    assert stop[0]["retract"] == MotionStatus.SUCCEEDED
+    assert rec.events[-1] == {"kind": "end", "status": "interrupted",
+                              "reason": "interrupted by the user (SIGINT)"}
+    json.loads((out / "manifest.json").read_text())
+    assert np.isfinite(rec.result["wall_time_s"])
