@@ -13,6 +13,7 @@ missing.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -46,19 +47,20 @@ def main() -> int:
     args = ap.parse_args()
     frames = load_frames(args.scenes)
     print(f"visual pipeline, classical backend, {args.repeat} runs per scene and mode "
-          "(median ms per stage)")
+          "(median wall ms per stage; on a loaded machine the CPU time is the fairer figure)")
     rows = []
     for mode in ("paper", "default"):
         stage_ms: dict[str, list[float]] = {}
-        totals = []
+        totals, cpu = [], []
         for name, (frame, truth) in frames.items():
             assert frame.rgb.shape[:2] == (720, 1280), frame.rgb.shape
             res = None
             for _ in range(args.repeat):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = run_visual_pipeline(frame.rgb, frame.depth_m, frame.K,
                                           frame.world_T_camera, VisualParams(mode=mode))
                 totals.append(1e3 * (time.perf_counter() - t0))
+                cpu.append(1e3 * (time.process_time() - c0))
                 for k, v in res.timings_ms.items():
                     stage_ms.setdefault(k, []).append(v)
             m = evaluate_reconstruction([c.spline.samples for c in res.cables],
@@ -76,8 +78,10 @@ def main() -> int:
             iou_s = mask_iou(res.segmentation.support_mask, frame.classes == 1)
             rows.append((name, mode, m, gap_err, iou_c, iou_s,
                          sum(c.gaps for c in res.cables), len(ends)))
-        print(f"\n[{mode}] whole pipeline: median {np.median(totals):.1f} ms "
-              f"(p90 {np.percentile(totals, 90):.1f} ms)")
+        print(f"\n[{mode}] whole pipeline: median {np.median(totals):.1f} ms wall "
+              f"(p90 {np.percentile(totals, 90):.1f} ms), median {np.median(cpu):.1f} ms CPU "
+              f"of this process; load average {os.getloadavg()[0]:.1f} on "
+              f"{os.cpu_count()} cores")
         for k, v in stage_ms.items():
             print(f"  {k:20s} {np.median(v):7.2f} ms")
     print("\naccuracy (mm unless noted); gap ends: distance from each place a cable "

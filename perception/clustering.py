@@ -124,10 +124,19 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
         return clusters
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     for i in range(len(masks)):
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(masks[i].astype(np.uint8),
-                                                               connectivity=8)
+        rows, cols = np.nonzero(masks[i])
+        if rows.size == 0:
+            continue
+        oy, ox = rows.min(), cols.min()
+        crop = masks[i][oy:rows.max() + 1, ox:cols.max() + 1].astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
         if n > 1 and stats[1:, [cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT]].max() >= max_extent_px:
             continue
+        full = np.zeros(masks[i].shape, np.int32)
+        full[oy:oy + crop.shape[0], ox:ox + crop.shape[1]] = labels
+        labels = full
+        stats[:, cv2.CC_STAT_LEFT] += ox
+        stats[:, cv2.CC_STAT_TOP] += oy
         for c in range(1, n):
             x, y, w, h, _ = stats[c]
             if max(w, h) >= max_extent_px:

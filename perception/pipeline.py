@@ -49,7 +49,7 @@ from perception.ordering import (
     detect_endpoints,
     ordering_from_segments,
 )
-from perception.plane import Plane, fit_plane
+from perception.plane import Plane, fit_plane, orient_toward
 from perception.segmentation import (
     DEFAULT_PROMPT,
     SegmentationBackend,
@@ -256,6 +256,18 @@ def chain_axis_heights(chain_uv: np.ndarray, bridged: np.ndarray, depth_m: np.nd
     return np.interp(np.arange(n), idx, axis)
 
 
+def _half_width(mask: np.ndarray) -> np.ndarray:
+    """Distance transform (px) of a bool mask, computed on its bounding box."""
+    out = np.zeros(mask.shape, np.float32)
+    rows, cols = np.nonzero(mask)
+    if rows.size:
+        r0, c0 = max(0, rows.min() - 1), max(0, cols.min() - 1)
+        r1, c1 = rows.max() + 2, cols.max() + 2
+        out[r0:r1, c0:c1] = cv2.distanceTransform(mask[r0:r1, c0:c1].astype(np.uint8),
+                                                  cv2.DIST_L2, 5)
+    return out
+
+
 @dataclass(frozen=True)
 class AxisChains:
     """Default mode's chains in 3-D: the cable's top (P_skeleton) and its axis (P_proj)."""
@@ -272,8 +284,7 @@ def axis_chains(trace: SkeletonTrace, mask: np.ndarray, depth_m: np.ndarray | No
     :func:`chain_axis_heights` + radius: insensitive to depth noise), then
     projected on the plane along ẑ and lifted to the axis height. Chains shorter
     than ``min_chain_length_m`` are dropped."""
-    half_width = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5) \
-        if depth_m is not None else None
+    half_width = _half_width(mask) if depth_m is not None else None
     tops, axes = [], []
     for chain, bridged in zip(trace.chains, trace.bridged, strict=True):
         axis_h = chain_axis_heights(chain, bridged, depth_m, K, camera_pose, plane, radius,
@@ -366,7 +377,10 @@ def run_visual_pipeline(rgb: np.ndarray, depth_m: np.ndarray | None, K: np.ndarr
     with timer.stage("mask_processing"):
         mask = process_cable_mask(raw_mask, p.blur_kernel_px, p.min_area_px)
     with timer.stage("plane"):
-        if plane is None:
+        if plane is None and seg is not None and isinstance(seg.extra.get("plane_camera"), Plane):
+            # the classical segmenter's RANSAC plane (camera frame), in the world frame
+            plane = orient_toward(seg.extra["plane_camera"].transformed(pose), pose[:3, 3])
+        elif plane is None:
             support = seg.support_mask if seg is not None else ~mask
             plane = fit_support_plane(support, depth_m, K, pose, p.plane_step_px,
                                       p.ransac_threshold_m, p.seed)

@@ -30,7 +30,15 @@ def skeleton_pixels(skel: np.ndarray) -> np.ndarray:
 
 def radius_px(mask: np.ndarray, skel: np.ndarray) -> float:
     """Median half-width (px) of the mask along its skeleton (distance transform)."""
-    if not skel.any():
+    rows, cols = np.nonzero(skel)
+    if rows.size == 0:
         return 0.0
-    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 5)
-    return float(np.median(dist[skel]))
+    r0, c0 = max(0, rows.min() - 2), max(0, cols.min() - 2)
+    r1, c1 = rows.max() + 3, cols.max() + 3
+    # on the skeleton's bounding box (+ a margin of the mask around it)
+    m = np.asarray(mask, dtype=bool)
+    pad = 64
+    R0, C0 = max(0, r0 - pad), max(0, c0 - pad)
+    sub = m[R0:r1 + pad, C0:c1 + pad].astype(np.uint8)
+    dist = cv2.distanceTransform(np.pad(sub, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    return float(np.median(dist[skel[R0:r1 + pad, C0:c1 + pad]]))
