@@ -258,17 +258,18 @@ class Renderer:
     def _normals(self, hit, gid, classes, dirs) -> tuple[np.ndarray, np.ndarray]:
         """Unit normals (smooth on cables) and their dot with the rays (+ve: seen from behind)."""
         normals = hit["primitive_normals"]
-        cable = classes == CLASS_CABLE
-        if cable.any():
-            tri = self._tri_offset[gid[cable]] + hit["primitive_ids"][cable].astype(np.int64)
+        if not normals.flags.writeable:
+            normals = normals.copy()
+        cable = np.flatnonzero(classes == CLASS_CABLE)
+        if len(cable):
+            tri = self._tri_offset[gid.reshape(-1)[cable]]
+            tri += hit["primitive_ids"].reshape(-1)[cable].astype(np.int64)
             corner = self._all_normals[self._all_tris[tri]]  # (M, 3, 3)
-            uv = hit["primitive_uvs"][cable]
+            uv = hit["primitive_uvs"].reshape(-1, 2)[cable]
             w0 = 1.0 - uv[:, 0] - uv[:, 1]
             n = w0[:, None] * corner[:, 0] + uv[:, :1] * corner[:, 1] + uv[:, 1:] * corner[:, 2]
             n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-            if not normals.flags.writeable:
-                normals = normals.copy()
-            normals[cable] = n
+            normals.reshape(-1, 3)[cable] = n
         return normals, _dot3(normals, dirs)
 
     def _plane_texture(self, z: np.ndarray, world_T_camera: np.ndarray) -> np.ndarray:
