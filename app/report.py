@@ -116,6 +116,29 @@ def _counts_table(title: str, counts: Counter[str]) -> str:
     return f"<table><tr><th>{html.escape(title)}</th><th>count</th></tr>{cells}</table>"
 
 
+def _failures_html(record: LoadedRecord, limit: int = 50) -> str:
+    """The behaviours that failed during the run (``failure`` events): when, which, why."""
+    fails = [e for e in record.events if e.get("kind") == "failure"]
+    if not fails:
+        return ""
+    rows = "".join(
+        f"<tr><td>{html.escape(format_value(e.get('t'), 's'))}</td>"
+        f"<td>{html.escape(str(e.get('node', '?')))}</td>"
+        f"<td>{html.escape(str(e.get('reason', '')))}</td></tr>" for e in fails[:limit])
+    more = f"<p>... and {len(fails) - limit} more.</p>" if len(fails) > limit else ""
+    return (f'<h3>Failures of behaviours ({len(fails)})</h3><table id="failures">'
+            f"<tr><th>robot time</th><th>behaviour</th><th>reason</th></tr>{rows}</table>{more}")
+
+
+def _plane_html(record: LoadedRecord) -> str:
+    plane = next((e for e in record.events if e.get("kind") == "plane"), None)
+    if not plane or plane.get("normal") is None:
+        return ""
+    n = ", ".join(f"{float(v):.3f}" for v in plane["normal"])
+    return (f"<p>Support plane (RANSAC): normal [{html.escape(n)}], "
+            f"{html.escape(str(plane.get('inliers', '?')))} inliers.</p>")
+
+
 def _image_src(path: Path, run_dir: Path, embed: bool) -> str:
     if embed:
         return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
@@ -187,7 +210,9 @@ def render_html(record: LoadedRecord, figs: FigureSet, embed: bool = False,
 <h2>Touches and events</h2>
 {_counts_table("touch decision", Counter(t.get("decision", "none") for t in record.touches))}
 {_counts_table("event", Counter(e.get("kind", "?") for e in record.events))}
-<p>{len(record.ticks)} tree tick(s) recorded.</p>
+<p>{len(record.ticks)} tick log line(s) recorded.</p>
+{_plane_html(record)}
+{_failures_html(record)}
 {_missing_html(record, figs)}
 <h2>Figures</h2>
 {_figures_html(figs, record.path, embed)}

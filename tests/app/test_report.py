@@ -126,6 +126,14 @@ def test_the_reason_of_a_failure_is_shown_escaped(tmp_path: Path) -> None:
     assert _parse(run / "report.html").cells["status"] == ("failed", "failed")
 
 
+def test_failed_behaviours_and_the_plane_are_listed(full_report) -> None:
+    text = full_report[0].read_text()
+    assert "<h3>Failures of behaviours (1)</h3>" in text
+    assert "<td>4.0 s</td><td>Reconstruct.Touch.MoveAbove</td>" in text
+    assert "refused: IK &lt;unreachable&gt;" in text
+    assert "normal [0.000, 0.000, 1.000], 6000 inliers" in text
+
+
 def test_not_a_record_is_refused_with_its_path(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="no manifest.json"):
         write_report(tmp_path)

@@ -147,7 +147,9 @@ def build_record(path: Path, drop: tuple[str, ...] = (), with_result: bool = Tru
     for k in range(5):
         rec.tick({"t": k * 0.02, "wall_s": 1e-4 * (k + 1), "status": "RUNNING"})
     rec.event("started", t=0.0)
-    rec.event("touch", t=1.0)
+    rec.event("plane", point=[0.42, 0.0, PLANE_Z], normal=[0.0, 0.0, 1.0], inliers=n, t=0.0)
+    rec.event("failure", node="Reconstruct.Touch.MoveAbove", reason="refused: IK <unreachable>",
+              t=4.0)
     if with_result:
         length = float(np.linalg.norm(np.diff(samples, axis=0), axis=1).sum())
         rec.finish({"cables": [{"points": samples.tolist(), "spline": spline, "length_m": length,
