@@ -137,6 +137,11 @@ class VoltageModel:
         told = gain * (1.0 + nominal_error * rng.standard_normal((rows, cols)))
         return cls(TaxelCalibration(v_rest, gain), TaxelCalibration(v_rest.copy(), told), noise_v)
 
+    def told_calibration(self) -> dict:
+        """The nominal calibration as the configuration's ``calibration.tactile`` mapping:
+        ``d = gain_m_per_V * (bias - volts) + offset_m`` per taxel, row-major."""
+        return {"gain_m_per_V": self.nominal.scale_m_per_v.ravel().tolist(), "offset_m": 0.0}
+
     def volts(
         self, deformation_m: np.ndarray, rng: np.random.Generator | None = None
     ) -> np.ndarray:

@@ -127,3 +127,15 @@ def test_volts_stay_in_adc_range_and_the_nominal_map_inverts_them():
     assert np.abs(recovered - d).max() < 0.03 * 0.003 + 2e-5  # nominal error + noise
     assert not np.allclose(vm.nominal.gain_v_per_m, vm.true.gain_v_per_m)
     assert np.array_equal(VoltageModel.sample(seed=3).true.v_rest, vm.true.v_rest)
+
+
+def test_told_calibration_matches_the_configuration_schema():
+    vm = VoltageModel.sample(seed=1)
+    told = vm.told_calibration()
+    assert len(told["gain_m_per_V"]) == 12 and told["offset_m"] == 0.0
+    assert np.allclose(told["gain_m_per_V"], 0.002, rtol=0.15)  # ~ 1 / (500 V/m)
+    # the chain the drivers run: d = gain * (bias - volts) + offset recovers the deformation
+    d = np.full((6, 2), 0.001)
+    bias, v = vm.volts(np.zeros((6, 2))), vm.volts(d)
+    gain = np.asarray(told["gain_m_per_V"]).reshape(6, 2)
+    assert np.allclose(gain * (bias - v) + told["offset_m"], d, rtol=0.05, atol=2e-6)
