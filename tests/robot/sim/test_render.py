@@ -202,3 +202,21 @@ def test_stereo_shadow_left_of_a_near_object():
         widths_right.append(int(np.argmax(right > 0)))
     assert np.median(widths_left) == pytest.approx(band, abs=2.5)
     assert np.median(widths_right) <= 2  # the discontinuity band only
+
+
+def test_smaller_image_scales_the_intrinsics():
+    scene = load_scene("cs2_clear")
+    world = World.from_scene(scene)
+    full = Renderer(world)
+    half = Renderer(world, width=640, height=360)
+    assert half.K[0, 0] == pytest.approx(455.0) and half.K[1, 1] == pytest.approx(455.0)
+    # the same world point lands on the same relative image position
+    p = world.cables[0].centerline[100]
+    T = scene.camera.world_T_camera
+    pc = (p - T[:3, 3]) @ T[:3, :3]
+    uv_full = full.K[:2, :2] @ (pc[:2] / pc[2]) + full.K[:2, 2]
+    uv_half = half.K[:2, :2] @ (pc[:2] / pc[2]) + half.K[:2, 2]
+    assert np.allclose((uv_full + 0.5) / 2, uv_half + 0.5)
+    out = half.render(T)
+    v, u = np.rint(uv_half).astype(int)[::-1]
+    assert out.instances[v, u] == 1
