@@ -73,11 +73,11 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1
         centres = [x.mean(axis=0)]
     else:
         centres = [x[labels == k].mean(axis=0) for k in ids]
-    # merge close centres (greedy, by weighted Lab distance)
+    # merge centres of one colour split by shading (greedy, see same_colour)
     merged: list[np.ndarray] = []
     for c in centres:
         for i, m in enumerate(merged):
-            if np.linalg.norm(c - m) < merge_delta_e:
+            if np.linalg.norm(c - m) < merge_delta_e or same_colour(c / w, m / w):
                 merged[i] = 0.5 * (m + c)
                 break
         else:
@@ -100,6 +100,22 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1
         m[r0:r1, c0:c1] = label == k + 1
         masks.append(m)
     return Clusters(masks, cent / w)
+
+
+def same_colour(lab_a: np.ndarray, lab_b: np.ndarray, max_chroma_delta: float = 15.0,
+                max_lightness_delta: float = 60.0, achromatic_chroma: float = 10.0,
+                achromatic_lightness_delta: float = 25.0) -> bool:
+    """Whether two Lab colours (OpenCV 8-bit scale) are one cable colour under
+    different shading: close in chroma (a, b) whatever the lightness up to
+    ``max_lightness_delta``; two achromatic colours (black, grey, white) must
+    also be close in lightness, so a black cable and a grey one stay apart."""
+    ab_a, ab_b = lab_a[1:] - 128.0, lab_b[1:] - 128.0
+    dl = abs(float(lab_a[0] - lab_b[0]))
+    if float(np.linalg.norm(ab_a - ab_b)) >= max_chroma_delta or dl >= max_lightness_delta:
+        return False
+    if np.linalg.norm(ab_a) < achromatic_chroma and np.linalg.norm(ab_b) < achromatic_chroma:
+        return dl < achromatic_lightness_delta
+    return True
 
 
 def _spread_labels(label: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -66,3 +66,15 @@ def test_hdbscan_gives_one_cluster_per_cable_colour(two_cables):
     one = cluster_cables(sc.rgb, sc.cable_masks[0])
     assert len(one) == 1
     assert len(cluster_cables(sc.rgb, np.zeros_like(sc.cable_mask))) == 0
+
+
+def test_same_colour_merges_shading_of_one_hue_but_not_black_and_grey():
+    from perception.clustering import same_colour
+
+    green_lit, green_dark = np.array([132.0, 85, 159]), np.array([89.0, 95, 153])
+    blue = np.array([75.0, 149, 78])
+    black, grey = np.array([20.0, 128, 127]), np.array([175.0, 129, 126])
+    assert same_colour(green_lit, green_dark)
+    assert not same_colour(green_lit, blue)
+    assert not same_colour(black, grey)
+    assert same_colour(black, np.array([35.0, 129, 128]))
