@@ -116,7 +116,8 @@ class ExplorationParams:
     (a descent ends at most this far below the plane; keep it under the
     safety envelope's limit so the motion layer never refuses a descent),
     ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for
-    the inspection pass, ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
+    the inspection pass, ``transit_height_m`` (above the plane, for the move
+    to an endpoint's first exploration point), ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
     (``default``: deformation at which a descent stops; keep it under the
     safety envelope's pad deformation limit), ``dwell_s`` (``default``: the
     pause whose frames are averaged into the tactile map),
@@ -142,6 +143,7 @@ class ExplorationParams:
     max_depth_below_plane_m: float = 0.003
     touch_retries: int = 2
     hover_height_m: float = 0.02
+    transit_height_m: float = 0.05
     pad_pitch_m: float = 0.004
     press_depth_m: float = 0.001
     dwell_s: float = 0.05
@@ -154,7 +156,7 @@ class ExplorationParams:
             "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
             "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
             "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s",
-            "hover_height_m", "pad_pitch_m",
+            "hover_height_m", "transit_height_m", "pad_pitch_m",
         ):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

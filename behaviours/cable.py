@@ -162,6 +162,10 @@ class DetectEndpoints(_CableLeaf):
                                                 normal)
         if not o.found:
             return self.fail(f"cable {c.index}: no segment found")
+        longest = max(float(cloud.arc_length(s)[-1]) for s in o.segments)
+        if longest < VISUAL.min_cable_length_m:  # e.g. the cluster of the connectors
+            return self.fail(f"cable {c.index}: no segment as long as "
+                             f"{VISUAL.min_cable_length_m * 1e3:.0f} mm: not a cable")
         c.ordering, c.segments = o, list(o.segments)
         c.sorted_points, c.endpoints = o.sorted_points, np.asarray(o.endpoints)
         self.save("sorted", c.sorted_points)

@@ -87,20 +87,15 @@ def test_paper_mode_descends_in_delta_z_steps_each_checked(tmp_path):
     tree, backends, cable, motion, tactile, clock, work, o = setup_scene(tmp_path, "paper")
     assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
     assert not any(kind == "guarded" for kind, _ in motion.calls)
-    # the moves after each move_to are Δz apart (the first lift of a step excepted)
-    zs, descents = [], []
-    for kind, T in motion.calls:
-        if kind == "move_to":
-            if zs:
-                descents.append(zs)
-            zs = [T[2, 3]]
-        elif kind == "move_linear" and zs:
-            zs.append(T[2, 3])
-    descents.append(zs)
-    steps = np.concatenate([np.diff(d) for d in descents if len(d) > 2])
-    down = steps[steps < 0]
+    # below the safe height the pad only goes down in steps of Δz (and straight back up)
+    safe = PLANE.point[2] + backends.params.safe_height_m
+    zs = np.array([T[2, 3] for kind, T in motion.calls if kind == "move_linear"])
+    low = (zs[:-1] <= safe + 1e-9) & (zs[1:] <= safe + 1e-9)
+    steps = np.diff(zs)[low]
+    down = steps[steps < -1e-9]
     assert np.allclose(down, -backends.params.delta_z)
-    assert len(down) >= len(descents) * (backends.params.safe_height_m // 0.0015)
+    n_probes = len(backends.recorder.touches)
+    assert len(down) >= n_probes * int(backends.params.safe_height_m / 0.0015 - 1)
 
 
 def test_already_reached_endpoint_costs_no_touch(tmp_path):

@@ -41,7 +41,9 @@ def test_exploration_bridges_the_gap_and_stops_at_the_other_endpoint(tmp_path, m
     assert set(touches[0]) == {"t", "cable", "endpoint", "pad_pose", "tactile_map",
                                "indicator", "decision", "point"}
     assert motion.pose[2, 3] >= PLANE.point[2] + backends.params.safe_height_m - 1e-9
-    assert tactile.biases == sum(1 for k, _ in motion.calls if k == "move_to")
+    assert tactile.biases == len(touches)  # re-biased in the air before every touch
+    # every move is a straight line (no joint-space swing toward the plane)
+    assert {k for k, _ in motion.calls} <= {"move_linear", "guarded"}
 
 
 def test_default_needs_fewer_touches_than_paper(tmp_path):
