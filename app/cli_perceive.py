@@ -49,7 +49,13 @@ def default_intrinsics(width: int, height: int) -> np.ndarray:
     return np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
+def _exists(option: str, path: str) -> None:
+    if not Path(path).is_file():
+        raise BadInput(f"{option} {path}: no such file")
+
+
 def read_rgb(path: str) -> np.ndarray:
+    _exists("--rgb", path)
     img = cv2.imread(path, cv2.IMREAD_COLOR)
     if img is None:
         raise BadInput(f"--rgb {path}: not a readable image")
@@ -57,6 +63,7 @@ def read_rgb(path: str) -> np.ndarray:
 
 
 def read_mask(path: str) -> np.ndarray:
+    _exists("--mask", path)
     img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise BadInput(f"--mask {path}: not a readable image")
@@ -64,6 +71,7 @@ def read_mask(path: str) -> np.ndarray:
 
 
 def read_depth(path: str) -> np.ndarray:
+    _exists("--depth", path)
     if path.endswith(".npy"):
         try:
             depth = np.load(path).astype(np.float32)
