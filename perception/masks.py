@@ -87,8 +87,17 @@ def remove_small_contours(mask: np.ndarray, min_area_px: float) -> np.ndarray:
 
 def process_cable_mask(mask: np.ndarray, blur_kernel_px: int = 5,
                        min_area_px: int = 150) -> np.ndarray:
-    """The paper's MaskProcessing for the cable mask: blur, then contour removal."""
+    """The paper's MaskProcessing for the cable mask: blur, then contour removal
+    (computed on the mask's bounding box)."""
     m = binarize(mask, "cable mask")
-    m = blur_mask(m, blur_kernel_px)
-    m = remove_small_contours(m, min_area_px)
-    return remove_small_components(m, min_area_px)
+    x, y, w, h = cv2.boundingRect(m.astype(np.uint8))
+    out = np.zeros_like(m)
+    if w == 0 or h == 0:
+        return out
+    pad = blur_kernel_px + 2
+    y0, x0 = max(0, y - pad), max(0, x - pad)
+    y1, x1 = min(m.shape[0], y + h + pad), min(m.shape[1], x + w + pad)
+    sub = blur_mask(m[y0:y1, x0:x1], blur_kernel_px)
+    sub = remove_small_contours(sub, min_area_px)
+    out[y0:y1, x0:x1] = remove_small_components(sub, min_area_px)
+    return out

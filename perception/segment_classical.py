@@ -32,6 +32,8 @@ from perception.masks import remove_small_contours
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
+_SQUARES = np.arange(256, dtype=np.float32) ** 2
+
 
 @dataclass
 class ClassicalSegmenter:
@@ -119,10 +121,9 @@ class ClassicalSegmenter:
     @staticmethod
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
-        ref_img = np.empty_like(lab)
-        ref_img[...] = np.round(ref).astype(np.uint8)
-        d = cv2.absdiff(lab, ref_img).astype(np.float32)
-        return cv2.transform(cv2.multiply(d, d), np.ones((1, 3), np.float32))
+        r = np.round(np.asarray(ref, dtype=np.float64))
+        d = cv2.absdiff(lab, (float(r[0]), float(r[1]), float(r[2]), 0.0))
+        return cv2.transform(cv2.LUT(d, _SQUARES), np.ones((1, 3), np.float32))
 
     @staticmethod
     def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:
