@@ -29,6 +29,7 @@ IDEAS = (
     "repair_gaps",  # a gap bridged to another endpoint than expected re-pairs the others
     "splice_order",  # the final order is spliced from the explorations' walks, not re-sorted
     "touch_registration",  # the visual cloud is shifted onto where the pad felt the cable
+    "height_check",  # a "cable" contact far above the plane is an obstacle's edge, not the cable
     "directed_stop",  # stop at an endpoint only when arriving along it (not across, at a crossing)
 )
 
@@ -117,7 +118,9 @@ class ExplorationParams:
     safety envelope's limit so the motion layer never refuses a descent),
     ``touch_retries`` (extra tries of a failed touch), ``hover_height_m`` for
     the inspection pass, ``transit_height_m`` (above the plane, for the move
-    to an endpoint's first exploration point), ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
+    to an endpoint's first exploration point), ``obstacle_margin_m``
+    (``default``: a contact higher than the cable diameter + this is an
+    obstacle), ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
     (``default``: deformation at which a descent stops; keep it under the
     safety envelope's pad deformation limit), ``dwell_s`` (``default``: the
     pause whose frames are averaged into the tactile map),
@@ -144,6 +147,7 @@ class ExplorationParams:
     touch_retries: int = 2
     hover_height_m: float = 0.02
     transit_height_m: float = 0.05
+    obstacle_margin_m: float = 0.003
     pad_pitch_m: float = 0.004
     press_depth_m: float = 0.001
     dwell_s: float = 0.05
@@ -156,7 +160,7 @@ class ExplorationParams:
             "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
             "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
             "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s",
-            "hover_height_m", "transit_height_m", "pad_pitch_m",
+            "hover_height_m", "transit_height_m", "obstacle_margin_m", "pad_pitch_m",
         ):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

@@ -364,6 +364,11 @@ class ReadTactileMap(_StateLeaf):
 class ClassifyContact(_StateLeaf):
     """indicator ‖H‖ vs t_H → decision ``cable`` / ``plane`` (``none`` without contact).
 
+    ``default`` (``height_check``): a contact whose pad face stopped higher
+    above the plane than the cable's diameter + ``obstacle_margin_m`` is an
+    obstacle's edge (an occluding box), not the cable: decision ``plane``, and
+    an ``obstacle`` event.
+
     Records the touch (``touches.jsonl`` schema). Always SUCCESS.
     """
 
@@ -377,6 +382,15 @@ class ClassifyContact(_StateLeaf):
             st.indicator = tactile.indicator(st.tactile_map)
             st.decision = "cable" if st.indicator > self.params.t_H else "plane"
             task.cable.touches += 1
+            if st.decision == "cable" and self.params.uses("height_check"):
+                n = st.plane.normal
+                h = float((st.contact_pose[:3, 3] - st.plane.point) @ n)
+                limit = 2.0 * task.cable.radius_m + self.params.obstacle_margin_m
+                if h > limit:  # the pad stopped on something standing on the support
+                    st.decision = "plane"
+                    self.backends.recorder.event(
+                        "obstacle", cable=task.cable.index, endpoint=task.index,
+                        height_m=h, limit_m=limit, point=st.target_point.tolist())
         if st.decision == "cable":
             c = tactile.contact_centroid(st.tactile_map, self.params.pad_pitch_m)
             point = geo.tactile_point_to_world(st.contact_pose, c, st.plane.point, st.plane.normal)

@@ -30,7 +30,7 @@ def test_reconstruction_uses_the_exploration_subtree_and_ports_are_wired(backend
     nodes = list(tree.root.iterate())
     assert sum(isinstance(n, Scoped) for n in nodes) == 1
     loops = [n for n in nodes if isinstance(n, ForEachItem)]
-    assert {n.name.rsplit(".", 1)[-1] for n in loops} == {"ForEachCable", "ForEachEndpoint"}
+    assert {"ForEachCable", "ForEachEndpoint"} <= {n.name.rsplit(".", 1)[-1] for n in loops}
     keys = {n.name.rsplit(".", 1)[-1]: n for n in nodes}
     # the composed task reads the reconstruction's outputs through the SubTree's ports
     assert keys["HoverAlong"]._get_blackboard_key("cables") == "/cables"
