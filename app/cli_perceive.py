@@ -21,7 +21,8 @@ Output JSON (stdout, or ``--out``)::
    "timings_ms": {stage: ms}, "message": "" | "no cable found"}
 
 Exit status 0 (also when no cable is found: the JSON says so), 1 when the
-pipeline fails, 2 for bad input (the file or key is named).
+pipeline fails, 2 for bad input (the file, folder or key is named; missing
+foundation-model files included).
 """
 
 from __future__ import annotations
@@ -180,7 +181,10 @@ def perceive(args: argparse.Namespace) -> int:
     except InvalidDepthError as err:
         print(f"cabletouch perceive: error: --depth {args.depth}: {err}", file=sys.stderr)
         return 2
-    except (ValueError, RuntimeError, FileNotFoundError) as err:
+    except FileNotFoundError as err:  # model files of the foundation backend
+        print(f"cabletouch perceive: error: --model-dir: {err}", file=sys.stderr)
+        return 2
+    except (ValueError, RuntimeError) as err:
         print(f"cabletouch perceive: error: {err}", file=sys.stderr)
         return 1
     doc = result_json(result, metric=depth is not None)

@@ -96,3 +96,12 @@ def test_perceive_entirely_invalid_depth_exits_2(files, tmp_path, capsys):
     cv2.imwrite(str(tmp_path / "zero.png"), np.zeros((720, 1280), np.uint16))
     assert main(["--rgb", str(d / "rgb.png"), "--depth", str(tmp_path / "zero.png")]) == 2
     assert "entirely invalid" in capsys.readouterr().err
+
+
+def test_perceive_foundation_backend_with_missing_models_exits_2(files, tmp_path, capsys):
+    d, _ = files
+    rc = main(["--rgb", str(d / "rgb.png"), "--depth", str(d / "depth.png"),
+               "--backend", "foundation", "--model-dir", str(tmp_path)])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path) in err and "vision_encoder.onnx" in err
