@@ -33,8 +33,13 @@ class Clusters:
 def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1000,
                    min_cluster_size: int | None = None, lightness_weight: float = 0.35,
                    merge_delta_e: float = 18.0, min_cluster_px: int = 150,
-                   blur_px: int = 5, contour_px: int = 2, seed: int = 0) -> Clusters:
-    """HDBSCAN clustering of the cable pixels of ``rgb`` by colour."""
+                   blur_px: int = 5, contour_px: int = 2,
+                   fragment_extent_px: float | None = 100.0, seed: int = 0) -> Clusters:
+    """HDBSCAN clustering of the cable pixels of ``rgb`` by colour.
+
+    With ``fragment_extent_px``, clusters made only of pieces smaller than that
+    (connectors) are given to the cluster they touch (:func:`absorb_fragments`).
+    """
     mask = np.asarray(cable_mask, dtype=bool)
     if rgb.shape[:2] != mask.shape:
         raise ValueError(f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has "
@@ -99,7 +104,10 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1
         m = np.zeros(full_shape, dtype=bool)
         m[r0:r1, c0:c1] = label == k + 1
         masks.append(m)
-    return Clusters(masks, cent / w)
+    clusters = Clusters(masks, cent / w)
+    if fragment_extent_px:
+        clusters = absorb_fragments(clusters, fragment_extent_px)
+    return clusters
 
 
 def same_colour(lab_a: np.ndarray, lab_b: np.ndarray, max_chroma_delta: float = 15.0,

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from perception.cloud import downsample_and_filter, project_on_plane, resample_chain
-from perception.clustering import Clusters, absorb_fragments, cluster_cables
+from perception.clustering import Clusters, cluster_cables
 from perception.deprojection import (
     InvalidDepthError,
     check_intrinsics,
@@ -385,10 +385,10 @@ def run_visual_pipeline(rgb: np.ndarray, depth_m: np.ndarray | None, K: np.ndarr
             plane = fit_support_plane(support, depth_m, K, pose, p.plane_step_px,
                                       p.ransac_threshold_m, p.seed)
     with timer.stage("clustering"):
-        clusters = cluster_cables(rgb, mask, p.cluster_max_samples, min_cluster_px=p.min_area_px,
-                                  seed=p.seed)
         z = float(np.linalg.norm(plane.point - pose[:3, 3]))
-        clusters = absorb_fragments(clusters, p.min_cable_length_m * K[0, 0] / max(z, 1e-6))
+        clusters = cluster_cables(rgb, mask, p.cluster_max_samples, min_cluster_px=p.min_area_px,
+                                  fragment_extent_px=p.min_cable_length_m * K[0, 0] / max(z, 1e-6),
+                                  seed=p.seed)
     results: list[ClusterResult] = []
     cables: list[CableResult] = []
     for ci, cmask in enumerate(clusters.masks):

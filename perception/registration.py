@@ -71,12 +71,51 @@ def _densify(polyline: np.ndarray, extend_m: float, step_m: float) -> tuple[np.n
     return samples, tangents
 
 
+def _consensus(A: np.ndarray, r: np.ndarray, inlier_m: float, isotropy: float,
+               min_points: int, min_points_2d: int) -> tuple[np.ndarray, int, int] | None:
+    """The in-plane shift t most constraints agree on (|A t - r| < inlier_m), RANSAC over pairs.
+
+    Every pair of non-parallel constraints gives a candidate (full 2-D
+    shift); every single constraint a candidate along its own direction. The
+    candidate with most inliers is refined by least squares on its inliers.
+    Returns (t, rank, inliers) or None when fewer than ``min_points`` agree.
+    """
+    n = len(r)
+    best: tuple[int, int, np.ndarray] | None = None  # (inliers, rank, t)
+    for i in range(n):
+        for j in range(i + 1, n):
+            M = A[[i, j]]
+            if abs(np.linalg.det(M)) < isotropy:
+                continue
+            t = np.linalg.solve(M, r[[i, j]])
+            k = int((np.abs(A @ t - r) < inlier_m).sum())
+            if k >= min_points_2d and (best is None or (k, 2) > best[:2]):
+                best = (k, 2, t)
+    if best is None:  # only one direction is constrained: correct along it
+        for i in range(n):
+            t = A[i] * r[i]
+            k = int((np.abs(A @ t - r) < inlier_m).sum())
+            if k >= min_points and (best is None or k > best[0]):
+                best = (k, 1, t)
+    if best is None:
+        return None
+    _, rank, t = best
+    inl = np.abs(A @ t - r) < inlier_m
+    if rank == 2:
+        t = np.linalg.lstsq(A[inl], r[inl], rcond=None)[0]
+    else:
+        v = t / max(np.linalg.norm(t), 1e-12)
+        t = v * float(np.mean(r[inl] / (A[inl] @ v)))
+    return t, rank, int(inl.sum())
+
+
 def estimate_planar_offset(
     groups: list[tuple[np.ndarray, np.ndarray]],
     normal: np.ndarray,
     *,
     extend_m: float = 0.015,
     max_distance_m: float = 0.006,
+    inlier_m: float = 0.001,
     min_points: int = 2,
     iterations: int = 3,
     isotropy: float = 0.25,
@@ -94,10 +133,11 @@ def estimate_planar_offset(
     take part. With fewer than ``min_points`` left, or an estimate beyond
     ``max_offset_m`` (that is no calibration error), no correction is made
     (rank 0), and likewise when the shift does not bring the points closer
-    (RMS distance after > ``min_gain`` × before). ``isotropy`` is the smallest
-    ratio of the constraint matrix's singular values for a full 2-D correction
-    (which also needs ``min_points_2d`` points); otherwise only the
-    best-constrained direction is corrected (rank 1).
+    (RMS distance after > ``min_gain`` × before). The shift is the one most
+    across-curve offsets agree on within ``inlier_m`` (:func:`_consensus`): a
+    full 2-D shift needs ``min_points_2d`` agreeing touches on curves at
+    least ``asin(isotropy)`` apart in direction; otherwise only the
+    constrained direction is corrected (rank 1).
     """
     z = np.asarray(normal, dtype=float)
     z = z / np.linalg.norm(z)
@@ -132,31 +172,28 @@ def estimate_planar_offset(
         return np.vstack(rows), np.concatenate(res), np.concatenate(dist)
 
     t = np.zeros(2)
-    rms_before = float("nan")
+    got = associate(np.zeros(3))
+    if got is None or len(got[1]) < min_points:
+        return zero
+    rms_before = float(np.sqrt(np.mean(got[2] ** 2)))
     used = rank = 0
-    for it in range(iterations):
+    for _ in range(iterations):
+        A, r, _d = got
+        fit = _consensus(A, r, inlier_m, isotropy, min_points, min_points_2d)
+        if fit is None:
+            return PlanarOffset(np.zeros(3), len(r), 0, rms_before, rms_before)
+        t, rank, used = fit
         got = associate(t[0] * e1 + t[1] * e2)
-        if got is None or len(got[1]) < min_points:
+        if got is None:
             return zero
-        A, r, d = got
-        if it == 0:
-            rms_before = float(np.sqrt(np.mean(d**2)))
-        u, sv, vt = np.linalg.svd(A, full_matrices=False)
-        if sv[0] < 1e-9:
-            return zero
-        if sv[-1] / sv[0] >= isotropy and len(r) >= min_points_2d:
-            dt = vt.T @ ((u.T @ r) / sv)
-            rank = 2
-        else:  # constrained along one direction only
-            dt = vt[0] * (u[:, 0] @ r) / sv[0]
-            rank = 1
-        t = t + dt
-        used = len(r)
+        # residuals are measured from the shifted curve: add the shift back
+        A_new, r_new, d_new = got
+        got = (A_new, r_new + A_new @ t, d_new)
     offset = t[0] * e1 + t[1] * e2
     if np.linalg.norm(offset) > max_offset_m:
         return zero
     got = associate(offset)
-    if got is None or len(got[2]) < used:
+    if got is None:
         return zero
     rms_after = float(np.sqrt(np.mean(got[2] ** 2)))
     if rms_after > min_gain * rms_before:

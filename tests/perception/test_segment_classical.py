@@ -78,3 +78,20 @@ def test_same_colour_merges_shading_of_one_hue_but_not_black_and_grey():
     assert not same_colour(green_lit, blue)
     assert not same_colour(black, grey)
     assert same_colour(black, np.array([35.0, 129, 128]))
+
+
+def test_connectors_of_another_colour_join_their_cable():
+    import cv2
+
+    sc = make_scene([curve_px("wave")], [(25, 25, 28)], seed=12)
+    rgb, mask = sc.rgb.copy(), sc.cable_mask.copy()
+    for end in (sc.centerlines_px[0][0], sc.centerlines_px[0][-1]):
+        plug = np.zeros(mask.shape, np.uint8)
+        cv2.circle(plug, (int(end[0]), int(end[1])), 14, 1, -1)
+        plug = plug.astype(bool)
+        rgb[plug] = (200, 200, 205)
+        mask |= plug
+    clusters = cluster_cables(rgb, mask)
+    assert len(clusters) == 1 and clusters.masks[0].sum() == mask.sum()
+    apart = cluster_cables(rgb, mask, fragment_extent_px=None)
+    assert len(apart) == 2
