@@ -18,7 +18,7 @@ Depth (metres, aligned to the colour grid, 0 = no reading):
 (both sides of a jump > ``edge_jump_m`` between 4-neighbours, dilated to
 ``edge_band_px``), in the stereo occlusion shadow, at grazing incidence
 (> ``grazing_deg``), inside glare, randomly on dark surfaces (probability
-``dark_dropout * (1 - luminance)**4``) and outside ``[depth_min_m, depth_max_m]``;
+``dark_dropout * (1 - albedo luminance)**4``) and outside ``[depth_min_m, depth_max_m]``;
 optional rounding to 1 mm.
 
 Ground truth per pixel: ``classes`` (0 background, 1 plane, 2 cable,
@@ -40,6 +40,7 @@ lower native resolution of the depth imager.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -145,6 +146,7 @@ class Renderer:
         self._class_lut = np.zeros(n + 1, np.uint8)
         self._instance_lut = np.zeros(n + 1, np.uint16)
         self._albedo_lut = np.zeros((n + 1, 3), np.float32)
+        self._luminance_lut = np.zeros(n + 1, np.float32)
         self._tri_offset = np.zeros(n + 1, np.int64)
         self._connector_lut = np.zeros(n + 1, bool)
         tris, normals = [], []
@@ -154,6 +156,7 @@ class Renderer:
             self._class_lut[gid] = _KIND_CLASS[obj.kind]
             self._instance_lut[gid] = obj.index + 1 if obj.kind == "cable" else 0
             self._albedo_lut[gid] = np.asarray(obj.color, np.float32) / 255.0
+            self._luminance_lut[gid] = self._albedo_lut[gid] @ np.array([0.299, 0.587, 0.114])
             self._tri_offset[gid] = t_off
             self._connector_lut[gid] = obj.part == "connector"
             tris.append(obj.mesh.triangles.astype(np.int64) + v_off)
@@ -241,10 +244,37 @@ class Renderer:
         classes = self._lookup(self._class_lut, gid)
         instances = self._lookup(self._instance_lut, gid)
         normals, n_dot_d = self._normals(hit, gid, classes, rays[..., 3:])
-        rgb_f, glare_w = self._shade(gid, classes, normals, n_dot_d, z, world_T_camera, rays)
+        cable = np.flatnonzero(classes == CLASS_CABLE)  # a few % of the pixels
+        cable_rays = rays.reshape(-1, 6)[cable]
+        glare_w = np.zeros(classes.shape, np.float32)
+        if self.world.glare and len(cable):
+            points = cable_rays[:, :3] + cable_rays[:, 3:] * z.reshape(-1)[cable][:, None]
+            glare_w.reshape(-1)[cable] = self.glare_weight(points)
         glare = glare_w > 0.5
-        rgb = self._add_colour_noise(rgb_f, rng)
-        depth = self._depth(z, valid, n_dot_d, rgb_f, glare, rng)
+        rng_colour, rng_depth = rng.spawn(2)
+        # depth and colour are independent from here: the depth model runs in a second
+        # thread (numpy and OpenCV release the GIL), so both cores work
+        result: dict[str, object] = {}
+        albedo_luminance = self._lookup(self._luminance_lut, gid)
+
+        def depth_job() -> None:
+            try:
+                result["depth"] = self._depth(z, valid, n_dot_d, albedo_luminance, glare, rng_depth)
+            except BaseException as err:  # re-raised in the caller's thread
+                result["error"] = err
+
+        worker = threading.Thread(target=depth_job, name="depth-model")
+        worker.start()
+        try:
+            rgb_f = self._shade(
+                gid, classes, normals, n_dot_d, z, world_T_camera, cable, cable_rays, glare_w
+            )
+            rgb = self._add_colour_noise(rgb_f, rng_colour)
+        finally:
+            worker.join()
+        if "error" in result:
+            raise result["error"]
+        depth = result["depth"]
         return Render(
             rgb,
             depth,
@@ -299,7 +329,10 @@ class Renderer:
             self._texture, maps[1], maps[0], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
         )
 
-    def _shade(self, gid, classes, normals, n_dot_d, z, world_T_camera, rays):
+    def _shade(
+        self, gid, classes, normals, n_dot_d, z, world_T_camera, cable, cable_rays, glare_w
+    ) -> np.ndarray:
+        """Linear RGB in 0-1: Lambert, plane texture, cable highlights, glare wash-out."""
         light = np.asarray(self.lighting.direction, np.float32)
         light /= np.linalg.norm(light)
         shade = _dot3(normals, light)
@@ -313,15 +346,12 @@ class Renderer:
         shade *= tex
         rgb = self._lookup(self._albedo_lut, gid)
         rgb *= shade[..., None]
-        glare_w = np.zeros(classes.shape, np.float32)
-        cable = np.flatnonzero(classes == CLASS_CABLE)  # a few % of the pixels
         if len(cable) == 0:
-            return rgb, glare_w
+            return rgb
         flat_rgb = rgb.reshape(-1, 3)
-        ray = rays.reshape(-1, 6)[cable]
         ks = self.lighting.cable_specular
         if ks > 0:  # glossy insulation: a Blinn-Phong highlight
-            d = ray[:, 3:]
+            d = cable_rays[:, 3:]
             half = light - d / np.linalg.norm(d, axis=1, keepdims=True)
             half /= np.linalg.norm(half, axis=1, keepdims=True)
             facing = np.where(n_dot_d.reshape(-1)[cable] > 0, -1.0, 1.0).astype(np.float32)
@@ -329,15 +359,13 @@ class Renderer:
             spec = np.maximum(np.einsum("ij,ij->i", n, half), 0.0) ** self.lighting.cable_shininess
             flat_rgb[cable] += np.float32(ks) * spec[:, None].astype(np.float32)
         if self.world.glare:
-            points = ray[:, :3] + ray[:, 3:] * z.reshape(-1)[cable][:, None]
-            w = self.glare_weight(points)
-            glare_w.reshape(-1)[cable] = w
+            w = glare_w.reshape(-1)[cable]
             n = self.world.plane_normal
             plane_rgb = self._albedo_lut[self._plane_gid] * (
                 self.lighting.ambient + self.lighting.diffuse * max(float(n @ light), 0.0)
             )
             flat_rgb[cable] = (1 - w[:, None]) * flat_rgb[cable] + w[:, None] * plane_rgb
-        return rgb, glare_w
+        return rgb
 
     def _lookup(self, lut: np.ndarray, gid: np.ndarray) -> np.ndarray:
         """``lut[gid]`` for (H, W) geometry ids: cv2.LUT (multi-threaded) when ids fit a byte."""
@@ -409,7 +437,7 @@ class Renderer:
         full = np.repeat(np.repeat(occluded, step, axis=0), step, axis=1)
         return full[: z.shape[0], : z.shape[1]]
 
-    def _depth(self, z, valid, n_dot_d, rgb_f, glare, rng) -> np.ndarray:
+    def _depth(self, z, valid, n_dot_d, albedo_luminance, glare, rng) -> np.ndarray:
         nz = self.noise
         drop = ~valid
         jump = nz.edge_jump_m
@@ -429,9 +457,11 @@ class Renderer:
         drop |= np.abs(n_dot_d) < self._dir_norm * np.float32(np.cos(np.radians(nz.grazing_deg)))
         drop |= glare
         if nz.dark_dropout > 0:
-            luminance = _dot3(rgb_f, np.array([0.299, 0.587, 0.114], np.float32))
-            p = nz.dark_dropout * (1.0 - np.clip(luminance, 0, 1)) ** 4
-            drop |= rng.random(z.shape, dtype=np.float32) < p
+            q = 1.0 - albedo_luminance  # dark surfaces return little of the projector's IR
+            q *= q
+            q *= q
+            q *= np.float32(nz.dark_dropout)
+            drop |= rng.random(z.shape, dtype=np.float32) < q
         sigma = z * z * np.float32(nz.depth_sigma_d_px / (nz.depth_focal_px * nz.depth_baseline_m))
         depth = z + sigma * self._noise(self._depth_table, z.shape, rng)
         drop |= (depth < nz.depth_min_m) | (depth > nz.depth_max_m)
