@@ -20,4 +20,5 @@ def test_bench_reports_rate_and_loss(capsys):
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for key in ("rate_hz", "polls", "frames", "lost_polls", "sequence_gaps", "latest_age_ms_p99"):
         assert key in result
-    assert result["frames"] > 0 and result["polls"] >= result["frames"]
+    # one poll can straddle the snapshot that opens the window
+    assert result["frames"] > 0 and result["polls"] >= result["frames"] - 1
