@@ -212,7 +212,7 @@ def run_sweep(jobs: Sequence[dict[str, Any]],
             rows[i] = row
             progress.update(task, advance=1, description=f"{jobs[i]['id']}: {row.get('status')}")
 
-        broken = _run_pool(jobs, range(len(jobs)), worker, max_workers, done)
+        broken = _run_pool(jobs, submission_order(jobs), worker, max_workers, done)
         for i in broken:  # isolate: one fresh process per job whose pool broke
             again = _run_pool(jobs, [i], worker, 1, done)
             for j in again:
@@ -220,6 +220,12 @@ def run_sweep(jobs: Sequence[dict[str, Any]],
                 row["reason"] = "worker process died (killed or crashed)"
                 done(j, row)
     return [r for r in rows if r is not None]
+
+
+def submission_order(jobs: Sequence[dict[str, Any]]) -> list[int]:
+    """Job indices, the slow ones first (paper mode's stepwise descents take longest), so
+    the pool is not left waiting on one long run at the end."""
+    return sorted(range(len(jobs)), key=lambda i: (jobs[i].get("mode") != "paper", i))
 
 
 def _run_pool(jobs: Sequence[dict[str, Any]], indices: Iterable[int],
@@ -262,9 +268,9 @@ def _median(values: Iterable[float]) -> float | None:
 def summarize(rows: Sequence[dict[str, Any]], modes: Sequence[str] = MODES) -> dict[str, Any]:
     """Medians per mode and default/paper ratios, over the runs each figure was measured in.
 
-    A ratio uses only the scenes where *both* modes measured that figure (the
-    side-by-side comparison); ``topology_ok`` medians are over 0/1, so its
-    mean (the fraction of runs with the right topology) is given too.
+    A ratio (and difference) uses only the scenes where *both* modes measured
+    that figure (the side-by-side comparison). ``topology_ok`` is yes/no: its
+    ratio and difference compare the fractions of runs with the right topology.
     """
     by_mode: dict[str, Any] = {}
     for mode in modes:
@@ -289,8 +295,15 @@ def summarize(rows: Sequence[dict[str, Any]], modes: Sequence[str] = MODES) -> d
             md = _median(d for d, _ in pairs)
             mp = _median(p for _, p in pairs)
             ratio = md / mp if md is not None and mp not in (None, 0.0) else None
+            diff = md - mp if md is not None and mp is not None else None
             ratios[f] = {"pairs": len(pairs), "default_median": md, "paper_median": mp,
-                         "ratio": ratio, "higher_is_better": f in HIGHER_IS_BETTER}
+                         "ratio": ratio, "difference": diff,
+                         "higher_is_better": f in HIGHER_IS_BETTER}
+            if f == "topology_ok" and pairs:  # a yes/no figure: compare fractions ok
+                fd = sum(d for d, _ in pairs) / len(pairs)
+                fp = sum(p for _, p in pairs) / len(pairs)
+                ratios[f].update(default_fraction_ok=fd, paper_fraction_ok=fp,
+                                 ratio=fd / fp if fp else None, difference=fd - fp)
     return {"modes": by_mode, "default_over_paper": ratios}
 
 
@@ -419,7 +432,7 @@ def summary_table(summary: dict[str, Any]) -> list[str]:
     modes = summary["modes"]
     ratios = summary.get("default_over_paper") or {}
     header = ["figure"] + [f"median {m}" for m in modes] + ["pairs", "default / paper",
-                                                            "better"]
+                                                            "default - paper", "better"]
     body = []
     for f in FIELDS:
         cells = [titles[f]] + [fmts[f](modes[m]["medians"].get(f)) if f != "topology_ok"
@@ -427,12 +440,20 @@ def summary_table(summary: dict[str, Any]) -> list[str]:
                                for m in modes]
         r = ratios.get(f) or {}
         ratio = r.get("ratio")
-        cells += [str(r.get("pairs", "-")), "-" if ratio is None else f"{ratio:.2f}",
+        diff = r.get("difference")
+        diff_s = "-" if diff is None else (f"{diff * 100:+.1f} pts" if f == "topology_ok"
+                                           else _signed(fmts[f], diff))
+        cells += [str(r.get("pairs", "-")), "-" if ratio is None else f"{ratio:.2f}", diff_s,
                   "higher" if f in HIGHER_IS_BETTER else "lower"]
         body.append(cells)
     runs = ["runs (completed)"] + [f"{modes[m]['runs']} ({modes[m]['completed']})"
-                                   for m in modes] + ["", "", ""]
+                                   for m in modes] + ["", "", "", ""]
     return _table(header, body + [runs])
+
+
+def _signed(fmt: Callable[[Any], str], value: float) -> str:
+    text = fmt(abs(value))
+    return text if text == "-" else ("-" if value < 0 else "+") + text
 
 
 def all_runs_table(rows: Sequence[dict[str, Any]]) -> list[str]:

@@ -161,6 +161,13 @@ def test_summary_medians_and_default_over_paper_ratios(tmp_path: Path) -> None:
     assert s["modes"]["default"]["topology_ok_fraction"] == 1.0
     assert s["modes"]["paper"]["topology_ok_fraction"] == 0.0
     assert s["modes"]["paper"]["completed"] == s["modes"]["paper"]["runs"] == 7
+    assert r["topology_ok"]["default_fraction_ok"] == 1.0
+    assert r["topology_ok"]["difference"] == 1.0 and r["topology_ok"]["ratio"] is None
+
+
+def test_paper_runs_are_submitted_first() -> None:
+    jobs = [{"mode": m} for m in ("paper", "default", "paper", "default")]
+    assert bench.submission_order(jobs) == [0, 2, 1, 3]
 
 
 def test_ratio_only_pairs_scenes_both_modes_measured(tmp_path: Path) -> None:
@@ -189,7 +196,9 @@ def test_bench_md_has_the_case_studies_next_to_the_paper(tmp_path: Path) -> None
     assert "| 6.50 / 4.59 |" in cs2 and "| 8.00 / 4.00 |" in cs2  # per cable
     assert "deadbeef`" in md and "uncommitted" not in md
     assert "2 CPU(s)" in md and "Linux-x" in md
-    assert "| ICP RMSE [mm] | 8.00 | 4.00 | 7 | 0.50 | lower |" in md
+    assert "| ICP RMSE [mm] | 8.00 | 4.00 | 7 | 0.50 | -4.00 | lower |" in md
+    assert "| complete [%] | 80.0 | 90.0 | 7 | 1.12 | +10.0 | higher |" in md
+    assert "| topology | 0.0 % ok | 100.0 % ok | 7 | - | +100.0 pts | higher |" in md
     assert PAPER_ICP_RMSE_M["cs2_occluded"] == (0.0065, 0.00459)
 
 
