@@ -23,6 +23,7 @@ _COMMAND_MODULES = (
     "app.cli_scene",
     "app.cli_perceive",
     "app.cli_tactile",
+    "app.cli_motion",
     "app.cli_tree",
     "app.cli_report",
     "app.cli_bench",

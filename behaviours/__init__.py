@@ -13,6 +13,7 @@ from behaviours.cable import (
     FitBSpline,
     MergeTactile,
     ProjectOnPlane,
+    RegisterTouch,
     Skeletonize,
     SortMerged,
     ToPointCloud,
@@ -38,7 +39,7 @@ from behaviours.vision import AcquireImage, ClusterCables, FitPlane, ProcessMask
 LEAF_CLASSES: tuple[type, ...] = (
     AcquireImage, Segment, ProcessMasks, FitPlane, ClusterCables,
     Skeletonize, ToPointCloud, DownsampleAndFilter, ProjectOnPlane, DetectEndpoints,
-    MergeTactile, SortMerged, FitBSpline,
+    RegisterTouch, MergeTactile, SortMerged, FitBSpline,
     BeginExploration, ComputeExplorationPoint, MoveAbove, BiasTactile, Descend,
     ReadTactileMap, ClassifyContact, ProbeFailed, AddTactilePoint, CheckStop,
     RotateSearch, ExplorationFinished, Retract,

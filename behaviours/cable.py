@@ -177,44 +177,64 @@ class DetectEndpoints(_CableLeaf):
 
 
 class MergeTactile(_CableLeaf):
-    """P_merged ← P_sorted ∪ P_tactile.
-
-    ``default`` (idea ``touch_registration``) first shifts the visual points
-    onto where the pad felt the cable next to them
-    (:func:`perception.registration.estimate_planar_offset`): the camera's
-    calibration error, measured by touch.
-    """
-
-    INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
+    """P_merged ← P_sorted ∪ P_tactile."""
 
     def step(self) -> Status:
         c = self.cable
-        if self.params.uses("touch_registration") and c.ordering is not None:
-            self._register(c)
         c.merged_points = np.vstack([c.sorted_points.reshape(-1, 3), c.tactile_array()])
         self.save("tactile", c.tactile_array())
         self.save("merged", c.merged_points)
         return Status.SUCCESS
 
 
-    def _register(self, c) -> None:
-        fit = registration.estimate_planar_offset(
-            registration_groups(c, self.params.delta_y), self.get_input("plane").normal)
+class RegisterTouch(Leaf):
+    """Shift every cable's visual points onto where the pad felt the cables (``default``).
+
+    Runs once, after every exploration and before the merges. The camera's
+    calibration error is the same for every cable, so the touches of all
+    cables next to what the camera saw (:func:`registration_groups`) estimate
+    one in-plane offset (:func:`perception.registration.estimate_planar_offset`),
+    applied to all visual points, endpoints and segments. ``paper`` (or the
+    idea switched off): SUCCESS, nothing changed. Always SUCCESS; the estimate
+    is recorded as a ``touch_registration`` event.
+    """
+
+    INPUT_PORTS: typing.ClassVar = {
+        "cables": PortInformation(list, description="every CableWork of the run"),
+        "plane": PortInformation(Plane),
+    }
+    OUTPUT_PORTS: typing.ClassVar = {}
+    STAGE = "register"
+
+    def step(self) -> Status:
+        if not self.params.uses("touch_registration"):
+            return Status.SUCCESS
+        cables = [c for c in self.get_input("cables") if c.ordering is not None]
+        groups = [g for c in cables for g in registration_groups(c, self.params.delta_y)]
+        fit = registration.estimate_planar_offset(groups, self.get_input("plane").normal)
         self.backends.recorder.event(
-            "touch_registration", cable=c.index, offset=fit.offset.tolist(), used=fit.used,
-            rank=fit.rank, rms_before_m=fit.rms_before_m, rms_after_m=fit.rms_after_m)
+            "touch_registration", offset=fit.offset.tolist(), used=fit.used, rank=fit.rank,
+            rms_before_m=fit.rms_before_m, rms_after_m=fit.rms_after_m)
         if not fit.applied:
-            return
-        t = fit.offset
-        o = c.ordering
-        c.ordering = dataclasses.replace(
-            o, segments=[s + t for s in o.segments], endpoints=o.endpoints + t,
-            previous_points=o.previous_points + t,
-            gaps=[dataclasses.replace(g, points=g.points + t) for g in o.gaps])
-        c.sorted_points = c.sorted_points + t
-        c.segments = [s + t for s in c.segments]
-        c.endpoints = c.endpoints + t
-        self.feedback_message = f"visual cloud shifted {np.linalg.norm(t) * 1e3:.1f} mm by touch"
+            self.feedback_message = f"no correction ({fit.used} touches next to the visual cloud)"
+            return Status.SUCCESS
+        for c in cables:
+            shift_visual(c, fit.offset)
+        self.feedback_message = (f"visual clouds shifted {np.linalg.norm(fit.offset) * 1e3:.1f} mm"
+                                 f" by {fit.used} touches")
+        return Status.SUCCESS
+
+
+def shift_visual(c: CableWork, t: np.ndarray) -> None:
+    """Translate a cable's visual points (ordering, sorted points, segments, endpoints) by t."""
+    o = c.ordering
+    c.ordering = dataclasses.replace(
+        o, segments=[s + t for s in o.segments], endpoints=o.endpoints + t,
+        previous_points=o.previous_points + t,
+        gaps=[dataclasses.replace(g, points=g.points + t) for g in o.gaps])
+    c.sorted_points = c.sorted_points + t
+    c.segments = [s + t for s in c.segments]
+    c.endpoints = c.endpoints + t
 
 
 class SortMerged(_CableLeaf):

@@ -115,12 +115,12 @@ def estimate_planar_offset(
     *,
     extend_m: float = 0.015,
     max_distance_m: float = 0.006,
-    inlier_m: float = 0.001,
+    inlier_m: float = 0.0015,
     min_points: int = 2,
     iterations: int = 3,
     isotropy: float = 0.25,
     max_offset_m: float = 0.005,
-    min_points_2d: int = 4,
+    min_points_2d: int = 3,
     min_gain: float = 0.9,
 ) -> PlanarOffset:
     """The in-plane shift that moves the visual curves onto the felt points.

@@ -2,8 +2,9 @@
 <!--
   The seed's Algorithm 1 (cabletouch): acquire, segment, process masks, fit the plane, cluster;
   for each cluster: skeleton, cloud, downsample/filter, project, endpoints, then the exploration
-  subtree (explore_endpoint.xml, Algorithm 2) for each endpoint, merge, second sort, B-spline;
-  then evaluate (when ground truth exists) and record under /result/*.
+  subtree (explore_endpoint.xml, Algorithm 2) for each endpoint; then (default mode) the visual
+  clouds registered onto the touches; for each cluster: merge, second sort, B-spline; then
+  evaluate (when ground truth exists) and record under /result/*.
 -->
 <root BTCPP_format="4" main_tree_to_execute="ReconstructCables">
   <include path="explore_endpoint.xml"/>
@@ -28,7 +29,12 @@
             <SubTree ID="ExploreEndpoint" name="Explore" endpoint="{endpoint}" plane="{plane}"
                      touch_attempts="{touch_attempts}"/>
           </ForEachItem>
-          <MergeTactile name="Merge" cable="{cable}" plane="{plane}"/>
+        </Sequence>
+      </ForEachItem>
+      <RegisterTouch name="RegisterTouch" cables="{cables}" plane="{plane}"/>
+      <ForEachItem name="ForEachCableModel" items="{cables}" item="{cable}">
+        <Sequence name="CableModel">
+          <MergeTactile name="Merge" cable="{cable}"/>
           <SortMerged name="SortMerged" cable="{cable}" plane="{plane}"/>
           <FitBSpline name="FitBSpline" cable="{cable}"/>
         </Sequence>
