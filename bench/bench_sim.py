@@ -57,7 +57,9 @@ def main() -> int:
     build_s = time.perf_counter() - t0
     T = scene.camera.world_T_camera
     renderer.render(T)  # warm-up
+    cpu0 = time.process_time()
     render_s = _time(lambda: renderer.render(T), args.renders)
+    render_cpu_s = (time.process_time() - cpu0) / args.renders
     model = ContactModel(world)
     on_cable = _pad_on_cable(world, 0.001)
     on_plane = np.eye(4)
@@ -86,6 +88,7 @@ def main() -> int:
         "render_median_ms": round(1000 * float(np.median(render_s)), 1),
         "render_p90_ms": round(1000 * float(np.percentile(render_s, 90)), 1),
         "render_min_ms": round(1000 * float(render_s.min()), 1),
+        "render_cpu_ms": round(1000 * render_cpu_s, 1),
         "load_average_1min": round(os.getloadavg()[0], 2),
         "contact_median_ms": {k: round(1000 * float(np.median(v)), 4) for k, v in contact.items()},
     }
@@ -101,6 +104,10 @@ def main() -> int:
             f"render median        {result['render_median_ms']:.1f} ms "
             f"(min {result['render_min_ms']:.1f}, p90 {result['render_p90_ms']:.1f} ms, "
             f"{args.renders} renders; target <= 250)"
+        )
+        print(
+            f"render CPU time      {result['render_cpu_ms']:.1f} ms a frame, all threads "
+            f"(wall time on {os.cpu_count()} idle cores >= this / {os.cpu_count()})"
         )
         for k, v in result["contact_median_ms"].items():
             print(f"contact median {k:6s} {v:.4f} ms ({args.contacts} evaluations; target <= 0.5)")
