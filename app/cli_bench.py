@@ -47,10 +47,14 @@ def _bench(args: argparse.Namespace, worker=run_job) -> int:
     if args.jobs < 1:
         print(f"cabletouch bench: error: --jobs must be >= 1 (got {args.jobs})", file=sys.stderr)
         return 2
-    if args.config and not Path(args.config).is_file():
-        print(f"cabletouch bench: error: configuration file not found: {args.config}",
-              file=sys.stderr)
-        return 2
+    if args.config:
+        from app.config import ConfigError, load_config
+
+        try:
+            load_config(args.config)  # every worker would fail on it: refuse it once, here
+        except ConfigError as err:
+            print(f"cabletouch bench: error: {err}", file=sys.stderr)
+            return 2
     out = Path(args.out) if args.out else _default_out()
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -239,5 +239,9 @@ def test_cli_bench_bad_input_is_status_2_naming_it(tmp_path: Path, capsys) -> No
     assert cli_bench._bench(_args(tmp_path, config=str(tmp_path / "no.yaml")),
                             worker=fake_worker) == 2
     assert "no.yaml" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("parameters:\n  d_min: -0.01\n")
+    assert cli_bench._bench(_args(tmp_path, config=str(bad)), worker=fake_worker) == 2
+    assert "parameters.d_min" in capsys.readouterr().err
     assert cli_bench._bench(_args(tmp_path, quick=False, random=-2), worker=fake_worker) == 2
     assert "--random" in capsys.readouterr().err
