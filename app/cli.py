@@ -14,6 +14,8 @@ import sys
 from collections.abc import Sequence
 
 from app.config import ConfigError, dump_config, load_config
+from robot.sim.scene import SceneError
+from trees.builder import TreeXMLError
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _setup_logging(args.verbose, args.quiet)
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, UsageError, FileNotFoundError) as err:
+    except (ConfigError, UsageError, FileNotFoundError, SceneError, TreeXMLError) as err:
         print(f"cabletouch: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

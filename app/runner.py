@@ -113,6 +113,11 @@ def run_reconstruction(opts: RunOptions,
     from trees.builder import build_tree
 
     cfg = effective_config(opts)
+    if cfg.camera.backend == "sim":  # a bad scene is bad input: refuse it before any record
+        from robot.sim.scene import load_scene
+
+        load_scene(opts.scene)
+    check_tree(opts.tree)
     seed = cfg.sim.seed if opts.seed is None else int(opts.seed)
     label = scene_label(opts.scene) if cfg.camera.backend == "sim" else cfg.name
     out = Path(opts.out_dir) if opts.out_dir else default_run_dir(cfg.run.out_dir, label)
@@ -181,6 +186,13 @@ def run_reconstruction(opts: RunOptions,
     record.close()
     _write_report(out)
     return RunOutcome(ok=status == "completed", reason=reason, record_dir=out, result=result)
+
+
+def check_tree(name_or_path: str) -> None:
+    """Refuse an XML tree that cannot be built (TreeXMLError naming file, line and node)."""
+    from trees.builder import load_document, resolve_tree, validate
+
+    validate(*load_document(resolve_tree(name_or_path)))
 
 
 def _write_report(out: Path) -> None:

@@ -50,3 +50,18 @@ def test_console_script_bad_config_no_traceback(tmp_path):
                          capture_output=True, text=True)
     assert res.returncode == 2
     assert "camera.width" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_run_unknown_scene_exits_2(tmp_path, capsys):
+    assert main(["run", "--scene", "no_such_scene", "--out", str(tmp_path / "r")]) == 2
+    assert "no scene named" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()  # bad input leaves no record behind
+
+
+def test_run_bad_tree_exits_2_naming_file_line_and_node(tmp_path, capsys):
+    xml = tmp_path / "mine.xml"
+    xml.write_text('<root BTCPP_format="4" main_tree_to_execute="T">\n<BehaviorTree ID="T">\n'
+                   '<Sequence>\n<NoSuchLeaf name="x"/>\n</Sequence>\n</BehaviorTree>\n</root>\n')
+    assert main(["run", "--tree", str(xml), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert f"{xml}:4" in err and "NoSuchLeaf" in err
