@@ -123,7 +123,8 @@ class ExplorationParams:
     obstacle), ``pad_pitch_m`` (taxel pitch), ``press_depth_m``
     (``default``: deformation at which a descent stops; keep it under the
     safety envelope's pad deformation limit), ``dwell_s`` (``default``: the
-    pause whose frames are averaged into the tactile map),
+    pause whose frames are averaged into the tactile map), ``settle_s``
+    (``paper``: the pause after each Δz step before its touch check),
     ``disabled_ideas``
     (``default`` mode ideas switched off, for ablations; see :data:`IDEAS`).
     """
@@ -151,6 +152,7 @@ class ExplorationParams:
     pad_pitch_m: float = 0.004
     press_depth_m: float = 0.001
     dwell_s: float = 0.05
+    settle_s: float = 0.02
     disabled_ideas: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -159,7 +161,7 @@ class ExplorationParams:
         for name in (
             "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
             "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
-            "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s",
+            "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s", "settle_s",
             "hover_height_m", "transit_height_m", "obstacle_margin_m", "pad_pitch_m",
         ):  # fmt: skip
             value = getattr(self, name)

@@ -237,7 +237,8 @@ class Descend(_StateLeaf):
 
     * ``default`` mode: one guarded move, its stop predicate (the touch test)
       checked by the motion layer at the tactile rate.
-    * ``paper`` mode: linear steps of Δz, each followed by a touch check.
+    * ``paper`` mode: linear steps of Δz (the last one clamped to the limit),
+      each followed by a touch check on the frames of a ``settle_s`` pause.
 
     SUCCESS when touched (contact pose stored) or when the full descent found
     nothing (``touched`` false: "no contact"); FAILURE "fault: …" /
@@ -251,6 +252,7 @@ class Descend(_StateLeaf):
         self._handle: MotionHandle | None = None
         self._pose = st.pose_above.copy()
         self._travel = 0.0
+        self._settle_until: float | None = None
         p = self.params
         self._limit = min(p.max_descent_m, p.safe_height_m + p.max_depth_below_plane_m)
         n = st.plane.normal
@@ -266,7 +268,8 @@ class Descend(_StateLeaf):
             self._next_paper_step()
 
     def _next_paper_step(self) -> None:
-        dz = self.params.delta_z
+        dz = min(self.params.delta_z, self._limit - self._travel)  # never past the limit
+        self._settle_until = None
         self._pose = self._pose.copy()
         self._pose[:3, 3] -= dz * self.state.plane.normal
         self._travel += dz
@@ -291,9 +294,16 @@ class Descend(_StateLeaf):
             return self._motion_failure(result)
         if result.status != MotionStatus.SUCCEEDED:
             return self._motion_failure(result)
+        # the touch check after a step reads the sensor over a short settle: one sample
+        # right after a 1.5 mm step is a jump the driver's glitch filter may drop
+        now = self.backends.clock.now()
+        if self._settle_until is None:
+            self._settle_until = now + self.params.settle_s
         frame = self.backends.tactile.latest()
         if isinstance(frame, SensorUnavailable):
             return self.fail_as("sensor", f"sensor unavailable: {frame.reason}")
+        if now < self._settle_until - 1e-9:
+            return Status.RUNNING
         st.contact_pose = self._pose.copy()
         if tactile.is_touch(frame.deformation_m, self.params.touch_threshold_m):
             st.touched = True
