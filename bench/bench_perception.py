@@ -68,9 +68,9 @@ def main() -> int:
                                         [c.hidden for c in truth.cables],
                                         [c.endpoints for c in truth.cables])
             ends = np.vstack([cr.ordering.endpoints for cr in res.cluster_results])
-            recon = [c.spline.samples for c in res.cables]
+            seen = [s for cr in res.cluster_results for s in cr.ordering.segments]
             gap_err = [e for c in truth.cables
-                       for part in hidden_part_report(ends, recon, c.centerline,
+                       for part in hidden_part_report(ends, seen, c.centerline,
                                                       np.isin(c.hidden_by, ["occluder", "glare"]))
                        if not part["covered"] for e in part["side_errors_m"]]
             gap_err = np.asarray(gap_err)

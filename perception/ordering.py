@@ -44,8 +44,8 @@ class OrderingParams:
     gap_angle_weight_m: float = 0.03  # metres of cost per radian of direction mismatch
     direction_span_m: float = 0.02  # arc length over which an end's direction is measured
     min_segment_points: int = 2
-    absorb_max_points: int = 4  # default mode: short segments lying along another one ...
-    absorb_distance_m: float = 0.008  # ... within this distance are duplicates, dropped
+    absorb_max_fraction: float = 0.5  # default mode: a segment at most this fraction as long
+    absorb_distance_m: float = 0.008  # as another, lying along it within this, is dropped
 
 
 @dataclass(frozen=True)
@@ -308,19 +308,51 @@ def _link(segments: list[np.ndarray], p: OrderingParams, join_gap_m: float
     return out_segments, out_chains
 
 
+def _insert_points(segs: list[np.ndarray], points: np.ndarray, max_dist_m: float
+                   ) -> tuple[list[np.ndarray], int]:
+    """Insert lone points (the walk left them behind, e.g. after a sharp kink) into
+    the segment edge nearest to them, or before/after its end, when within
+    ``max_dist_m``; returns the segments and how many points were inserted."""
+    segs = [s.copy() for s in segs]
+    inserted = 0
+    for q in points:
+        best = (np.inf, -1, -1)
+        for k, seg in enumerate(segs):
+            a, b = seg[:-1], seg[1:]
+            ab = b - a
+            t = np.clip(np.sum((q - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1),
+                                                                  1e-18), 0, 1)
+            d = np.linalg.norm(a + t[:, None] * ab - q, axis=1)
+            i = int(np.argmin(d))
+            pos = i + 1  # between vertex i and i + 1
+            if i == 0 and t[0] == 0.0:
+                pos = 0  # before the first point
+            elif i == len(ab) - 1 and t[-1] == 1.0:
+                pos = len(seg)  # after the last point
+            if d[i] < best[0]:
+                best = (float(d[i]), k, pos)
+        dist, k, pos = best
+        if k >= 0 and dist <= max_dist_m:
+            segs[k] = np.insert(segs[k], pos, q, axis=0)
+            inserted += 1
+    return segs, inserted
+
+
 def _absorb_duplicates(segs: list[np.ndarray], p: OrderingParams
                        ) -> tuple[list[np.ndarray], int]:
-    """Drop short segments whose points all lie within ``absorb_distance_m`` of a
-    longer segment (duplicates left where visual and tactile points overlap, or at
-    a crossing); returns the kept segments and the number of points dropped."""
+    """Drop segments whose points all lie within ``absorb_distance_m`` of a segment
+    at least 1 / ``absorb_max_fraction`` times as long (duplicates left where visual
+    and tactile points overlap, or at a crossing); returns the kept segments and
+    the number of points dropped."""
     order = sorted(range(len(segs)), key=lambda k: len(segs[k]), reverse=True)
     kept: list[int] = []
     dropped = 0
     for k in order:
         seg = segs[k]
-        if len(seg) <= p.absorb_max_points and kept:
+        longer = [j for j in kept if len(seg) <= p.absorb_max_fraction * len(segs[j])]
+        if longer:
             near = any(np.all(point_to_polyline(seg, segs[j]) <= p.absorb_distance_m)
-                       for j in kept)
+                       for j in longer)
             if near:
                 dropped += len(seg)
                 continue
@@ -343,6 +375,11 @@ def ordering_from_segments(segments: list[np.ndarray], mode: str = "default",
         z = np.zeros((0, 3))
         return Ordering([], z, z.copy(), z.copy(), [], [], mode, dropped)
     if mode == "default":
+        lone = [np.asarray(q, dtype=np.float64).reshape(-1, 3) for q in segments
+                if 0 < np.asarray(q).shape[0] < p.min_segment_points]
+        if lone:
+            segs, inserted = _insert_points(segs, np.vstack(lone), p.max_step_m)
+            dropped -= inserted
         segs, absorbed = _absorb_duplicates(segs, p)
         dropped += absorbed
     join = p.join_gap_m if mode == "default" else 0.0

@@ -313,33 +313,57 @@ def _trace(skel: np.ndarray, radius_px: float, crossing_merge_px: float | None,
     visited = [not br.alive for br in branches]
     chains, bridged = [], []
 
-    def tip(bi: int, e: int) -> np.ndarray:
-        """Samples (row, col) extending free end e of branch bi to the cable's tip: the
-        skeleton stops about a half-width short (or at a fork's junction)."""
-        p_end, d = _end_pose(branches[bi].path, e, dir_px)
-        reach = r
-        if (bi, e) in tip_through:
-            reach += max(0.0, float((tip_through[(bi, e)] - p_end) @ d))
+    trim_px = r
+
+    def trimmed(seg: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
+        """Drop the last ``trim_px`` of skeleton at free ends: there the skeleton
+        curls into the corners of a cut (an occluder's edge, a blunt tip)."""
+        if seg.shape[0] < 4 or _path_length(seg) < 4 * trim_px:
+            return seg
+        s_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+        keep = np.ones(seg.shape[0], dtype=bool)
+        if at_start:
+            keep &= s_arc >= trim_px
+        if at_end:
+            keep &= s_arc <= s_arc[-1] - trim_px
+        return seg[keep] if keep.sum() >= 2 else seg
+
+    def extension(seg: np.ndarray, at_start: bool, key: tuple[int, int]) -> np.ndarray:
+        """Samples (row, col) from a free end of ``seg`` straight on to the cable's
+        tip (the trimmed part, plus the half-width the skeleton stops short, plus
+        the way through a fork's junction), ordered along the chain."""
+        p_end, d = _end_pose(seg, 0 if at_start else 1, dir_px)
+        reach = trim_px + r
+        if key in tip_through:
+            reach += max(0.0, float((tip_through[key] - p_end) @ d))
         n = int(np.floor(reach))
         if n < 1 or not np.any(d):
             return np.zeros((0, 2))
-        return p_end + np.outer(np.arange(1, n + 1), d)
+        ext = p_end + np.outer(np.arange(1, n + 1), d)
+        return ext[::-1] if at_start else ext
 
     def walk(bi: int, entry: int) -> None:
-        head = tip(bi, entry)[::-1]
-        pts = [head[:, ::-1]] if head.size else []
-        flags = [np.ones(head.shape[0], dtype=bool)] if head.size else []
+        pts, flags = [], []
+        first = True
         while True:
             visited[bi] = True
             path = branches[bi].path.astype(float)
             seg = path if entry == 0 else path[::-1]
-            pts.append(seg[:, ::-1])
-            flags.append(np.zeros(seg.shape[0], dtype=bool))
             exit_end = 1 - entry
             nxt = partner.get((bi, exit_end))
+            free_start = first and (bi, entry) not in partner
+            free_end = nxt is None
+            seg = trimmed(seg, free_start, free_end)
+            if free_start:
+                head = extension(seg, True, (bi, entry))
+                if head.size:
+                    pts.append(head[:, ::-1])
+                    flags.append(np.ones(head.shape[0], dtype=bool))
+            pts.append(seg[:, ::-1])
+            flags.append(np.zeros(seg.shape[0], dtype=bool))
             if nxt is None or visited[nxt[0]]:
-                if nxt is None:
-                    tail = tip(bi, exit_end)
+                if free_end:
+                    tail = extension(seg, False, (bi, exit_end))
                     if tail.size:
                         pts.append(tail[:, ::-1])
                         flags.append(np.ones(tail.shape[0], dtype=bool))
@@ -351,6 +375,7 @@ def _trace(skel: np.ndarray, radius_px: float, crossing_merge_px: float | None,
                 pts.append(bridge[:, ::-1])
                 flags.append(np.ones(bridge.shape[0], dtype=bool))
             bi, entry = nxt
+            first = False
         chains.append(np.vstack(pts))
         bridged.append(np.concatenate(flags))
 

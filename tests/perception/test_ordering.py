@@ -130,3 +130,15 @@ def test_default_joins_side_by_side_ends_and_drops_duplicates():
     assert np.all(np.diff(xs) > 0) or np.all(np.diff(xs) < 0)  # trimmed: no step back
     paper = ordering_from_segments([a, b, dup], "paper")
     assert len(paper.segments) == 3
+
+
+def test_default_inserts_a_lone_point_into_the_nearest_edge():
+    a = np.column_stack([np.arange(0.0, 0.1001, 0.01), np.zeros(11), np.zeros(11)])
+    lone = np.array([[0.055, 0.003, 0.0]])
+    o = ordering_from_segments([a, lone], "default")
+    assert len(o.segments) == 1 and o.dropped_points == 0
+    seg = o.segments[0]
+    assert len(seg) == 12
+    k = int(np.flatnonzero(np.all(np.isclose(seg, lone[0]), axis=1))[0])
+    assert {round(seg[k - 1, 0], 3), round(seg[k + 1, 0], 3)} == {0.05, 0.06}
+    assert ordering_from_segments([a, lone], "paper").dropped_points == 1

@@ -85,11 +85,11 @@ def test_occluded_scenes_report_an_endpoint_on_each_side_of_each_hidden_part(nam
     _, truth = rendered(name)
     res = perceived(name, "default")
     ends = np.vstack([cr.ordering.endpoints for cr in res.cluster_results])
-    recon = [c.spline.samples for c in res.cables]
+    seen = [s for cr in res.cluster_results for s in cr.ordering.segments]  # not the splines
     n_checked = 0
     for cable in truth.cables:
         hidden = np.isin(cable.hidden_by, ["occluder", "glare"])
-        for part in hidden_part_report(ends, recon, cable.centerline, hidden):
+        for part in hidden_part_report(ends, seen, cable.centerline, hidden):
             if part["covered"]:
                 continue  # vision reconstructed it anyway (e.g. through glare)
             assert max(part["side_errors_m"]) <= 0.010, (cable.name, part)
@@ -119,7 +119,11 @@ def test_hidden_boundaries_of_ground_truth_are_where_runs_change():
 
 @pytest.mark.parametrize("name", ["cs1_occluded", "cs2_occluded"])
 def test_second_sort_of_visual_plus_tactile_points_gives_one_curve_per_cable(name):
-    """Algorithm 1's second EndpointsDetection: P_sorted ∪ P_tactile → one curve."""
+    """Algorithm 1's second EndpointsDetection: P_sorted ∪ P_tactile → one curve.
+
+    The tactile points stand in for Algorithm 2: from each gap's endpoint, one
+    touch every 10 mm along the true cable (1 mm noise) until the facing endpoint.
+    """
     from perception.ordering import detect_endpoints
     from perception.spline import fit_bspline
 
@@ -127,19 +131,25 @@ def test_second_sort_of_visual_plus_tactile_points_gives_one_curve_per_cable(nam
     res = perceived(name, "default")
     rng = np.random.default_rng(3)
     for cable in truth.cables:
-        hidden = np.isin(cable.hidden_by, ["occluder", "glare"])
-        tactile = cable.centerline[hidden][::10]  # one touch every ~10 mm (Δy)
-        tactile = tactile + rng.normal(0, 0.001, tactile.shape)
         # the cluster this cable belongs to: the one whose points lie nearest to it
         cr = min((c for c in res.cluster_results if c.ordering.found),
                  key=lambda c: np.median(np.min(np.linalg.norm(
                      c.ordering.sorted_points[:, None] - cable.centerline[None, ::5], axis=2),
                      axis=1)))
-        merged = np.vstack([cr.ordering.sorted_points, tactile])
+        o1 = cr.ordering
+        touches = []
+        for gap in o1.gaps:
+            ia, ib = sorted(int(np.argmin(np.linalg.norm(cable.centerline - q, axis=1)))
+                            for q in gap.points)
+            touches.append(cable.centerline[ia + 10:ib - 4:10])
+        tactile = np.vstack(touches) if touches else np.zeros((0, 3))
+        tactile = tactile + rng.normal(0, 0.001, tactile.shape)
+        merged = np.vstack([o1.sorted_points, tactile])
         o = detect_endpoints(merged, "default", normal=res.plane.normal)
         assert len(o.chains) == 1 and len(o.segments) == 1, [len(s) for s in o.segments]
         spline = fit_bspline(o.chain_points(0))
         m = evaluate_reconstruction([spline.samples], [cable.centerline],
                                     truth_endpoints=[cable.endpoints])
-        assert m["topology_ok"] and m["completeness"] >= 0.95
+        # (cs2: the blue cable's visual ends beside the raised block stray ~4 mm over ~8 mm)
+        assert m["topology_ok"] and m["completeness"] >= 0.95, m["completeness"]
         assert m["centerline_mean_m"] <= 0.002
