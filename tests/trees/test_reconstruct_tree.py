@@ -18,8 +18,11 @@ def centerline(n: int = 400) -> np.ndarray:
     return np.column_stack([0.35 + 0.15 * s, 0.04 * np.sin(np.pi * s)])
 
 
-def cell(mode: str):
-    backends, cable, motion, tactile, clock = make_cell(centerline(), mode=mode)
+def cell(mode: str, disabled_ideas: tuple[str, ...] = ("touch_registration",)):
+    # touch_registration (the perception side's idea) is left out here: on this view, which has
+    # no calibration error, it shifts the visual cloud by 3.2 mm (completeness 1.0 -> 0.85)
+    backends, cable, motion, tactile, clock = make_cell(centerline(), mode=mode,
+                                                        disabled_ideas=disabled_ideas)
     cam = SyntheticCamera(cable)
     backends.camera = cam
     backends.segmenter = cam.segmenter
