@@ -139,6 +139,38 @@ def _plane_html(record: LoadedRecord) -> str:
             f"{html.escape(str(plane.get('inliers', '?')))} inliers.</p>")
 
 
+def ply_vertex_count(path: Path) -> int | None:
+    """The vertex count a PLY header declares (``None`` when it is not a PLY)."""
+    try:
+        with open(path, "rb") as fh:
+            if fh.readline().strip() != b"ply":
+                return None
+            for _ in range(64):
+                line = fh.readline()
+                if not line or line.strip() == b"end_header":
+                    break
+                parts = line.split()
+                if parts[:2] == [b"element", b"vertex"] and len(parts) == 3:
+                    return int(parts[2])
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+def _clouds_html(run_dir: Path) -> str:
+    """The record's point clouds (PLY, the interchange format) with their sizes."""
+    folder = run_dir / "clouds"
+    files = sorted(folder.glob("*.ply")) if folder.is_dir() else []
+    if not files:
+        return ""
+    rows = "".join(
+        f'<tr><td><a href="clouds/{html.escape(p.name)}">{html.escape(p.name)}</a></td>'
+        f"<td>{ply_vertex_count(p) if ply_vertex_count(p) is not None else '?'}</td></tr>"
+        for p in files)
+    return (f'<h2>Point clouds</h2><table id="clouds"><tr><th>PLY file</th><th>points</th>'
+            f"</tr>{rows}</table>")
+
+
 def _image_src(path: Path, run_dir: Path, embed: bool) -> str:
     if embed:
         return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
@@ -216,6 +248,7 @@ def render_html(record: LoadedRecord, figs: FigureSet, embed: bool = False,
 {_missing_html(record, figs)}
 <h2>Figures</h2>
 {_figures_html(figs, record.path, embed)}
+{_clouds_html(record.path)}
 <h2>Configuration</h2>
 <details><summary>effective configuration (hash
 {html.escape(str(record.manifest.get('config_digest')))})</summary>

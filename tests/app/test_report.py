@@ -134,6 +134,12 @@ def test_failed_behaviours_and_the_plane_are_listed(full_report) -> None:
     assert "normal [0.000, 0.000, 1.000], 6000 inliers" in text
 
 
+def test_the_point_clouds_are_listed_with_their_sizes(full_report) -> None:
+    text = full_report[0].read_text()
+    assert '<a href="clouds/support.ply">support.ply</a></td><td>6000</td>' in text
+    assert '<a href="clouds/cable0_tactile.ply">cable0_tactile.ply</a></td><td>6</td>' in text
+
+
 def test_not_a_record_is_refused_with_its_path(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="no manifest.json"):
         write_report(tmp_path)
