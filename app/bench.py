@@ -190,8 +190,11 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
 # -- running ----------------------------------------------------------------
 def run_sweep(jobs: Sequence[dict[str, Any]],
               worker: Callable[[dict[str, Any]], dict[str, Any]] = run_job,
-              max_workers: int = DEFAULT_JOBS, show_progress: bool = True) -> list[dict[str, Any]]:
+              max_workers: int = DEFAULT_JOBS, show_progress: bool = True,
+              console: Any = None) -> list[dict[str, Any]]:
     """Run every job in worker processes; rows in job order.
+
+    ``console`` is the ``rich`` console of the progress bar (stderr's by default).
 
     A worker that raises gives an ``error`` row naming the exception. A
     worker process that dies breaks the pool for every job in flight: those
@@ -205,7 +208,12 @@ def run_sweep(jobs: Sequence[dict[str, Any]],
     rows: list[dict[str, Any] | None] = [None] * len(jobs)
     columns = (TextColumn("bench"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TextColumn("{task.description}"))
-    with Progress(*columns, disable=not show_progress, transient=False) as progress:
+    if console is None:
+        from rich.console import Console
+
+        console = Console(stderr=True)
+    with Progress(*columns, console=console, disable=not show_progress,
+                  transient=False) as progress:
         task = progress.add_task("", total=len(jobs))
 
         def done(i: int, row: dict[str, Any]) -> None:

@@ -245,3 +245,17 @@ def test_cli_bench_bad_input_is_status_2_naming_it(tmp_path: Path, capsys) -> No
     assert "parameters.d_min" in capsys.readouterr().err
     assert cli_bench._bench(_args(tmp_path, quick=False, random=-2), worker=fake_worker) == 2
     assert "--random" in capsys.readouterr().err
+
+
+def test_the_progress_bar_reports_each_finished_run(tmp_path: Path) -> None:
+    import io
+
+    from rich.console import Console
+
+    jobs = plan_jobs(tmp_path, quick=True, scenes=_scenes)[:2]
+    buf = io.StringIO()
+    rows = run_sweep(jobs, worker=fake_worker, max_workers=2, show_progress=True,
+                     console=Console(file=buf, force_terminal=False, width=120))
+    assert len(rows) == 2
+    out = buf.getvalue()
+    assert "2/2" in out and "completed" in out
