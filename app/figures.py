@@ -385,7 +385,8 @@ def _fig_segmentation(data: RecordData, fig: Figure) -> None:
         if m is not None and m.shape == img.shape[:2] and m.any():
             ax.contour(m.astype(float), levels=[0.5], colors=[_color(i)], linewidths=0.8)
             ys, xs = np.nonzero(m)
-            ax.text(xs.min(), max(ys.min() - 5, 0), f"cluster {i}", color=_color(i), fontsize=8)
+            ax.text(xs.min(), max(ys.min() - 8, 0), f"cluster {i}", color=_color(i), fontsize=8,
+                    bbox={"facecolor": "white", "alpha": 0.8, "pad": 1, "edgecolor": "none"})
 
 
 def _fig_segmented(data: RecordData, fig: Figure) -> None:
