@@ -37,8 +37,10 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1
                    fragment_extent_px: float | None = 100.0, seed: int = 0) -> Clusters:
     """HDBSCAN clustering of the cable pixels of ``rgb`` by colour.
 
-    With ``fragment_extent_px``, clusters made only of pieces smaller than that
-    (connectors) are given to the cluster they touch (:func:`absorb_fragments`).
+    Clusters embedded in another (highlights, shaded sides: :func:`merge_embedded`)
+    are merged into it; with ``fragment_extent_px``, clusters made only of pieces
+    smaller than that (connectors) are given to the cluster they touch
+    (:func:`absorb_fragments`).
     """
     mask = np.asarray(cable_mask, dtype=bool)
     if rgb.shape[:2] != mask.shape:
@@ -104,7 +106,7 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1
         m = np.zeros(full_shape, dtype=bool)
         m[r0:r1, c0:c1] = label == k + 1
         masks.append(m)
-    clusters = Clusters(masks, cent / w)
+    clusters = merge_embedded(Clusters(masks, cent / w))
     if fragment_extent_px:
         clusters = absorb_fragments(clusters, fragment_extent_px)
     return clusters
@@ -177,3 +179,61 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
                 masks[i][y0:y1, x0:x1] &= ~piece
     keep = [i for i, m in enumerate(masks) if m.any()]
     return Clusters([masks[i] for i in keep], clusters.centres_lab[keep])
+
+
+def merge_embedded(clusters: Clusters, ring_px: int = 3, min_contact: float = 0.6,
+                   run_together: tuple[float, float] = (0.9, 0.6)) -> Clusters:
+    """Merge a cluster into another it is part of: when the ring of pixels around
+    it lies mostly (``min_contact``) on the other (a specular highlight along a
+    cable), or when the two run together along their length — at least
+    ``run_together[0]`` of the smaller and ``run_together[1]`` of the larger lie
+    within one cable width of each other (a lit and a shaded side of one cable,
+    split by colour). Two cables that cross or touch share little of either."""
+    masks = [m.copy() for m in clusters.masks]
+    cent = [c for c in clusters.centres_lab]
+    if len(masks) < 2:
+        return clusters
+    union = np.logical_or.reduce(masks)
+    rows, cols = np.nonzero(union)
+    y0, x0 = max(0, rows.min() - 16), max(0, cols.min() - 16)
+    y1, x1 = rows.max() + 17, cols.max() + 17
+    sub = [m[y0:y1, x0:x1] for m in masks]
+    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
+    width = int(max(3, round(2.0 * float(np.percentile(dt[dt > 0], 90)))))
+    k_ring = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1,) * 2)
+    k_width = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1,) * 2)
+    changed = True
+    while changed and len(sub) > 1:
+        changed = False
+        order = sorted(range(len(sub)), key=lambda i: int(sub[i].sum()))
+        for i in order:
+            a = sub[i]
+            n_a = int(a.sum())
+            if n_a == 0:
+                continue
+            ring = (cv2.dilate(a.astype(np.uint8), k_ring) > 0) & ~a
+            near_a = cv2.dilate(a.astype(np.uint8), k_width) > 0
+            best = None
+            for j in range(len(sub)):
+                if j == i or sub[j].sum() < n_a:
+                    continue
+                b = sub[j]
+                contact = (ring & b).sum() / max(1, ring.sum())
+                near_b = cv2.dilate(b.astype(np.uint8), k_width) > 0
+                a_in_b = (a & near_b).sum() / n_a
+                b_in_a = (b & near_a).sum() / max(1, b.sum())
+                if contact >= min_contact or (a_in_b >= run_together[0]
+                                              and b_in_a >= run_together[1]):
+                    best = j
+                    break
+            if best is not None:
+                sub[best] = sub[best] | a
+                del sub[i], cent[i]
+                changed = True
+                break
+    out = []
+    for m in sub:
+        full = np.zeros(union.shape, dtype=bool)
+        full[y0:y1, x0:x1] = m
+        out.append(full)
+    return Clusters(out, np.asarray(cent).reshape(-1, 3))

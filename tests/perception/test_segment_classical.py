@@ -95,3 +95,23 @@ def test_connectors_of_another_colour_join_their_cable():
     assert len(clusters) == 1 and clusters.masks[0].sum() == mask.sum()
     apart = cluster_cables(rgb, mask, fragment_extent_px=None)
     assert len(apart) == 2
+
+
+def test_highlight_and_shaded_side_stay_in_their_cables_cluster():
+    import cv2
+
+    sc = make_scene([curve_px("wave"), curve_px("wave_low")], [(200, 200, 195), (30, 70, 170)],
+                    seed=13)
+    rgb = sc.rgb.copy()
+    # the white cable: its lower half in shade, a bright highlight along its top
+    shade = np.zeros(sc.cable_mask.shape, np.uint8)
+    pts = np.round(sc.centerlines_px[0] * 16).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(shade, [pts + [0, 4 * 16]], False, 1, 6, shift=4)
+    rgb[(shade > 0) & sc.cable_masks[0]] = (120, 120, 118)
+    streak = np.zeros_like(shade)
+    cv2.polylines(streak, [pts - [0, 2 * 16]], False, 1, 2, shift=4)
+    rgb[(streak > 0) & sc.cable_masks[0]] = (255, 255, 255)
+    clusters = cluster_cables(rgb, sc.cable_mask)
+    assert len(clusters) == 2
+    for truth in sc.cable_masks:
+        assert max(mask_iou(m, truth, 0) for m in clusters.masks) > 0.97
