@@ -164,3 +164,17 @@ def test_cli_report_names_a_folder_that_is_not_a_record(tmp_path: Path, capsys) 
     assert cli_report.main([str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nope" in err and "not a run record" in err
+
+
+def test_a_killed_run_with_a_torn_last_line_still_gets_its_report(tmp_path: Path) -> None:
+    run = build_record(tmp_path / "run", with_result=False)
+    with open(run / "touches.jsonl", "a") as fh:
+        fh.write('{"t": 99.0, "cable": 0, "decis')  # SIGKILL mid-line
+    out = write_report(run)
+    text = out.read_text()
+    assert "touches.jsonl: 1 torn line(s) skipped" in text
+    assert "incomplete record" in text
+    page = _parse(out)
+    assert "figures/touches_image.png" in page.images
+    assert "<tr><td>cable</td><td>6</td></tr>" in text  # the 12 whole touches are counted
+    assert "<tr><td>plane</td><td>6</td></tr>" in text
