@@ -13,4 +13,161 @@
       <HoverAlong name="HoverAlong" cables="{cables}" plane="{plane}"/>
     </Sequence>
   </BehaviorTree>
+  <TreeNodesModel>
+    <Action ID="AcquireImage">
+      <description>``AcquireImage``: one aligned RGB-D capture; SUCCESS with ``frame``, FAILURE "camera: …".</description>
+      <output_port name="frame" type="RGBDFrame" />
+    </Action>
+    <Action ID="AddTactilePoint">
+      <description>On a ``cable`` contact: add p_new to P_tactile and orient R_d from the last two points.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="BeginExploration">
+      <description>Set up Algorithm 2 for one endpoint: R_d from ẑ and the previous sorted point.</description>
+      <input_port name="endpoint" type="EndpointTask">the endpoint to explore from</input_port>
+      <input_port name="plane" type="Plane">the support plane</input_port>
+      <output_port name="state" type="ExplorationState" />
+    </Action>
+    <Action ID="BiasTactile">
+      <description>Re-bias the pad in the air, then wait for a fresh frame.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+      <input_port name="timeout_s" type="float" default="0.2">option</input_port>
+    </Action>
+    <Action ID="CheckStop">
+      <description>Stop if p_new is within d_min of another endpoint (which is then no longer one).</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="ClassifyContact">
+      <description>indicator ‖H‖ vs t_H → decision ``cable`` / ``plane`` (``none`` without contact).</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="ClusterCables">
+      <description>``HDBSCAN`` on the cable pixels' colours → one :class:`CableWork` per cluster.</description>
+      <input_port name="frame" type="RGBDFrame" />
+      <input_port name="cable_mask" type="ndarray" />
+      <output_port name="cables" type="list" />
+    </Action>
+    <Action ID="ComputeExplorationPoint">
+      <description>t_e ← last point + Δy along R_d's y, on the plane; pose above it at the safe height.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="Descend">
+      <description>Descend along -ẑ until the pad touches.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="DetectEndpoints">
+      <description>``EndpointsDetection`` (first sort) → P_sorted, E and the endpoint tasks.</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+      <input_port name="plane" type="Plane" />
+      <output_port name="endpoints" type="list" />
+    </Action>
+    <Action ID="DownsampleAndFilter">
+      <description>``DownsampleAndFilter``.</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+    </Action>
+    <Action ID="Evaluate">
+      <description>Compare the cable models with the ground truth when there is one.</description>
+      <input_port name="cables" type="list" />
+      <output_port name="metrics" type="dict" />
+    </Action>
+    <Action ID="ExplorationFinished">
+      <description>SUCCESS when this endpoint is done (or the step budget is spent), else FAILURE.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="FitBSpline">
+      <description>``BSplineInterpolation`` of the sorted merged points → the cable model.</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+    </Action>
+    <Action ID="FitPlane">
+      <description>``RANSAC`` on the support cloud → the plane and its normal ẑ (toward the camera).</description>
+      <input_port name="frame" type="RGBDFrame" />
+      <input_port name="support_mask" type="ndarray" />
+      <output_port name="plane" type="Plane" />
+      <input_port name="pixel_step" type="int" default="4">option</input_port>
+    </Action>
+    <Decorator ID="ForEachItem">
+      <description>Mixin class for enabling input and output ports on behaviour tree nodes.</description>
+      <input_port name="items" type="list">the list to iterate</input_port>
+      <output_port name="item" type="object">the current item</output_port>
+      <output_port name="index" type="int">index of the current item</output_port>
+      <input_port name="continue_on_failure" type="bool" default="True">option</input_port>
+    </Decorator>
+    <Action ID="HoverAlong">
+      <description>Hover the pad at ``hover_height_m`` over each reconstructed cable, end to end.</description>
+      <input_port name="cables" type="list" />
+      <input_port name="plane" type="object" />
+      <input_port name="spacing_m" type="float" default="0.02">option</input_port>
+    </Action>
+    <Action ID="MergeTactile">
+      <description>P_merged ← P_sorted ∪ P_tactile.</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+    </Action>
+    <Action ID="MoveAbove">
+      <description>Go to the safe height over the exploration point, orientation R_d.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="ProbeFailed">
+      <description>What to do when the probe failed: skip an unreachable point, abandon on faults.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Action ID="ProcessMasks">
+      <description>``MaskProcessing``: blur and contour removal of the cable mask; SUCCESS with both masks.</description>
+      <input_port name="segmentation" type="object" />
+      <output_port name="support_mask" type="ndarray" />
+      <output_port name="cable_mask" type="ndarray" />
+    </Action>
+    <Action ID="ProjectOnPlane">
+      <description>``PlaneProjection`` along ẑ (``default``: onto the cable axis, the plane + radius;</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+      <input_port name="plane" type="Plane" />
+    </Action>
+    <Action ID="ReadTactileMap">
+      <description>``AcquireTactileMap``: the first frame at or after the contact</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+      <input_port name="timeout_s" type="float" default="0.1">option</input_port>
+    </Action>
+    <Action ID="Record">
+      <description>Publish the result under ``/result/*`` and into the record; always SUCCESS.</description>
+      <input_port name="cables" type="list" />
+      <input_port name="metrics" type="dict" />
+    </Action>
+    <Action ID="RegisterTouch">
+      <description>Shift every cable's visual points onto where the pad felt the cables (``default``).</description>
+      <input_port name="cables" type="list">every CableWork of the run</input_port>
+      <input_port name="plane" type="Plane" />
+    </Action>
+    <Action ID="Retract">
+      <description>Bring the pad straight up to the safe height over where it is.</description>
+      <input_port name="state" type="ExplorationState" />
+    </Action>
+    <Action ID="RotateSearch">
+      <description>No cable here: R_d ← the next direction of the bounded rotation schedule.</description>
+      <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
+    </Action>
+    <Control ID="Scoped">
+      <description>Composite of exactly two children ``[main, post]``; post always runs (see module).</description>
+      <input_port name="preempt_timeout_s" type="float" default="10.0">option</input_port>
+      <input_port name="preempt_period_s" type="float" default="0.01">option</input_port>
+    </Control>
+    <Action ID="Segment">
+      <description>``SemanticSegmentation`` with the prompt: support and cable masks.</description>
+      <input_port name="frame" type="RGBDFrame" />
+      <output_port name="segmentation" type="object" />
+    </Action>
+    <Action ID="Skeletonize">
+      <description>``Skeletonization`` (scikit-image) of the cluster mask; FAILURE "empty skeleton".</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+    </Action>
+    <Action ID="SortMerged">
+      <description>Second ``EndpointsDetection`` on P_merged → the ordered points of the cable.</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+      <input_port name="plane" type="Plane" />
+    </Action>
+    <Action ID="ToPointCloud">
+      <description>``ImageToPointCloud`` of the skeleton, and the cable radius.</description>
+      <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
+      <input_port name="frame" type="RGBDFrame" />
+      <input_port name="plane" type="Plane" />
+    </Action>
+  </TreeNodesModel>
 </root>
