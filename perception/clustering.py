@@ -46,12 +46,12 @@ def cluster_cables(rgb: np.ndarray, cable_mask: np.ndarray, max_samples: int = 1
     if rgb.shape[:2] != mask.shape:
         raise ValueError(f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has "
                          f"shape {mask.shape}")
-    rows, cols = np.nonzero(mask)
-    if rows.size == 0:
+    bx, by, bw, bh = cv2.boundingRect(mask.astype(np.uint8))
+    if bw == 0 or bh == 0:
         return Clusters([], np.zeros((0, 3)))
     pad = blur_px + contour_px + 2
-    r0, c0 = max(0, rows.min() - pad), max(0, cols.min() - pad)
-    r1, c1 = rows.max() + pad + 1, cols.max() + pad + 1
+    r0, c0 = max(0, by - pad), max(0, bx - pad)
+    r1, c1 = by + bh + pad, bx + bw + pad
     full_shape = mask.shape
     mask = mask[r0:r1, c0:c1]  # work on the bounding box of the cable pixels
     rgb = rgb[r0:r1, c0:c1]
@@ -150,11 +150,10 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
         return clusters
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     for i in range(len(masks)):
-        rows, cols = np.nonzero(masks[i])
-        if rows.size == 0:
+        ox, oy, bw, bh = cv2.boundingRect(masks[i].astype(np.uint8))
+        if bw == 0 or bh == 0:
             continue
-        oy, ox = rows.min(), cols.min()
-        crop = masks[i][oy:rows.max() + 1, ox:cols.max() + 1].astype(np.uint8)
+        crop = masks[i][oy:oy + bh, ox:ox + bw].astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
         if n > 1 and stats[1:, [cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT]].max() >= max_extent_px:
             continue
@@ -194,41 +193,45 @@ def merge_embedded(clusters: Clusters, ring_px: int = 3, min_contact: float = 0.
     if len(masks) < 2:
         return clusters
     union = np.logical_or.reduce(masks)
-    rows, cols = np.nonzero(union)
-    y0, x0 = max(0, rows.min() - 16), max(0, cols.min() - 16)
-    y1, x1 = rows.max() + 17, cols.max() + 17
+    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    if bw == 0 or bh == 0:
+        return clusters
+    y0, x0 = max(0, by - 16), max(0, bx - 16)
+    y1, x1 = by + bh + 16, bx + bw + 16
     sub = [m[y0:y1, x0:x1] for m in masks]
     dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
     width = int(max(3, round(2.0 * float(np.percentile(dt[dt > 0], 90)))))
     k_ring = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1,) * 2)
     k_width = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1,) * 2)
+    def dilated(m: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return cv2.dilate(m.astype(np.uint8), k) > 0
+
+    near = [dilated(m, k_width) for m in sub]
     changed = True
     while changed and len(sub) > 1:
         changed = False
-        order = sorted(range(len(sub)), key=lambda i: int(sub[i].sum()))
-        for i in order:
-            a = sub[i]
-            n_a = int(a.sum())
+        sizes = [int(m.sum()) for m in sub]
+        for i in sorted(range(len(sub)), key=lambda q: sizes[q]):
+            a, n_a = sub[i], sizes[i]
             if n_a == 0:
                 continue
-            ring = (cv2.dilate(a.astype(np.uint8), k_ring) > 0) & ~a
-            near_a = cv2.dilate(a.astype(np.uint8), k_width) > 0
+            ring = dilated(a, k_ring) & ~a
             best = None
             for j in range(len(sub)):
-                if j == i or sub[j].sum() < n_a:
+                if j == i or sizes[j] < n_a:
                     continue
                 b = sub[j]
                 contact = (ring & b).sum() / max(1, ring.sum())
-                near_b = cv2.dilate(b.astype(np.uint8), k_width) > 0
-                a_in_b = (a & near_b).sum() / n_a
-                b_in_a = (b & near_a).sum() / max(1, b.sum())
+                a_in_b = (a & near[j]).sum() / n_a
+                b_in_a = (b & near[i]).sum() / max(1, sizes[j])
                 if contact >= min_contact or (a_in_b >= run_together[0]
                                               and b_in_a >= run_together[1]):
                     best = j
                     break
             if best is not None:
                 sub[best] = sub[best] | a
-                del sub[i], cent[i]
+                near[best] = near[best] | near[i]
+                del sub[i], cent[i], near[i]
                 changed = True
                 break
     out = []
