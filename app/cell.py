@@ -165,28 +165,21 @@ def _sim_tactile(cfg: CellConfig, contact: Any, pad_pose, clock: Clock, seed: in
     if cfg.tactile.backend == "sim":
         from robot.sim.tactile import SimTactileSensor
 
+        # no glitch filter: frames sampled on demand may legitimately jump by more than 0.05 V
         return SimTactileSensor(contact, pad_pose, clock, gain_m_per_v=gain, offset_m=offset,
-                                rate_hz=cfg.tactile.poll_rate_hz,
-                                glitch_threshold_v=cfg.tactile.glitch_threshold_v,
+                                rate_hz=cfg.tactile.poll_rate_hz, glitch_threshold_v=None,
                                 seed=seed), []
     if cfg.tactile.backend == "emulated-serial":
-        from robot.sim.suntouch_emulator import SUNTouchEmulator, contact_source
+        # the real driver over the SUNTouch emulator on a pty; the runner paces the
+        # virtual clock to the wall clock so the driver's frames are current
+        from robot.sim.tactile import EmulatedSerialTactileSensor
 
-        emulator = SUNTouchEmulator(rows=cfg.tactile.rows, cols=cfg.tactile.cols,
-                                    source=contact_source(contact, pad_pose, seed), seed=seed)
-        path = emulator.start()
-        return _driver(cfg, path), [_Stopper(emulator)]
+        t = cfg.tactile
+        return EmulatedSerialTactileSensor(
+            contact, pad_pose, clock, gain_m_per_v=gain, offset_m=offset, rate_hz=t.poll_rate_hz,
+            seed=seed, baudrate=t.baud, frame_timeout_s=t.frame_timeout_s,
+            glitch_threshold_v=t.glitch_threshold_v), []
     raise ValueError(f"tactile.backend {cfg.tactile.backend!r} is not a simulated backend")
-
-
-class _Stopper:
-    """Adapts an object with ``stop()`` to the ``close()`` the cell calls."""
-
-    def __init__(self, obj: Any) -> None:
-        self._obj = obj
-
-    def close(self) -> None:
-        self._obj.stop()
 
 
 def build_real_cell(cfg: CellConfig) -> Cell:

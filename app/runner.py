@@ -281,8 +281,10 @@ def _tick(tree, cell: Cell, cfg: CellConfig, record: RunRecord,
     bb = py_trees.blackboard.Client(name="runner")
     for key in ("/status/stage", "/status/endpoint", "/result/touches"):
         bb.register_key(key, access=py_trees.common.Access.READ)
+    realtime = cell.simulated and cfg.tactile.backend == "emulated-serial"
     with _Interrupt() as interrupt:
         t0 = cell.clock.now()
+        wall0 = time.perf_counter()
         while True:
             tree.tick()
             root = tree.root.status
@@ -305,10 +307,14 @@ def _tick(tree, cell: Cell, cfg: CellConfig, record: RunRecord,
                 stop_tree(tree)
                 _safe_stop(cell, cfg)
                 return "failed", f"robot time limit of {max_time} s reached"
-            if cell.simulated:
-                cell.clock.advance(period)
-            else:
-                cell.clock.sleep(max(0.0, period - 0.0))
+            if not cell.simulated:
+                cell.clock.sleep(period)
+                continue
+            cell.clock.advance(period)
+            if realtime:  # a real driver in the loop: robot time may not run ahead of the wall
+                ahead = (cell.clock.now() - t0) - (time.perf_counter() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
 
 
 def _read(bb, key: str, default: Any) -> Any:

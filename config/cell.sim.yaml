@@ -45,7 +45,9 @@ tactile:
 calibration:
   flange_T_camera: {xyz: [-0.03, 0.0, 0.05], rpy_deg: [-90.0, 0.0, -90.0]}   # optical z along the approach
   flange_T_pad: {xyz: [0.085, 0.0, 0.0], rpy_deg: [-90.0, 0.0, 90.0]}      # face 8.5 cm out, z back to the flange
-  tactile: {gain_m_per_V: 0.002, offset_m: 0.0}
+  tactile:   # volts -> metres per taxel (row-major 6 x 2): the simulated pad's factory calibration
+    gain_m_per_V: [0.0020648, 0.0020607, 0.0020212, 0.0019313, 0.0019462, 0.0020353, 0.0019280, 0.0020719, 0.0020959, 0.0020181, 0.0019507, 0.0020471]
+    offset_m: 0.0
 
 safety:
   workspace: {min: [0.15, -0.35, 0.0], max: [0.75, 0.35, 0.80]}

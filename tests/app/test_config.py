@@ -135,3 +135,15 @@ def test_sim_config_carries_the_simulated_mount():
     assert np.allclose(cal.flange_T_camera.matrix(), NOMINAL_TOOL_FRAMES["camera"], atol=1e-9)
     assert np.allclose(cal.flange_T_pad.matrix(), NOMINAL_TOOL_FRAMES["pad"], atol=1e-9)
     assert np.allclose(load_config(SIM).arm.home_q, NOMINAL_Q_HOME, atol=1e-5)
+
+
+def test_sim_config_carries_the_simulated_pads_calibration():
+    from robot.sim.contact import ContactModel, PadGeometry
+    from robot.sim.scene import load_scene
+    from robot.sim.world import World
+
+    told = ContactModel(World.from_scene(load_scene("cs2_clear")), PadGeometry()).voltage
+    told = told.told_calibration()
+    cal = load_config(SIM).calibration.tactile
+    assert np.allclose(cal.gain_m_per_V, told["gain_m_per_V"], rtol=5e-5)
+    assert cal.offset_m == told["offset_m"]
