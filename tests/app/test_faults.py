@@ -19,32 +19,35 @@ from robot.motion import DoneHandle
 
 
 class StallingSensor:
-    """Wraps a tactile sensor; stalls for ``duration`` s of robot time from its first re-bias.
+    """Wraps a tactile sensor; from its first re-bias on, it is down while the pad stays there.
 
     The pad is re-biased in the air before every touch, so the stall hits the
-    first touch of the first exploration and every retry of it.
+    first touch of the first exploration and every retry of it; once the pad
+    has moved on (more than ``radius_m`` away: the next endpoint) it is back.
     """
 
-    def __init__(self, inner, clock, duration: float) -> None:
-        self.inner, self.clock, self.duration = inner, clock, duration
-        self.t0: float | None = None
+    def __init__(self, inner, pad_position, radius_m: float = 0.03) -> None:
+        self.inner, self.pad_position, self.radius_m = inner, pad_position, radius_m
+        self.where: np.ndarray | None = None
+        self.since = 0.0
         self.stalled_reads = 0
 
     def _stalled(self) -> bool:
-        return self.t0 is not None and self.t0 <= self.clock.now() < self.t0 + self.duration
+        return (self.where is not None
+                and np.linalg.norm(self.pad_position() - self.where) < self.radius_m)
 
     def latest(self):
         if self._stalled():
             self.stalled_reads += 1
-            return SensorUnavailable(since=self.t0, reason="serial stall (injected)")
+            return SensorUnavailable(since=self.since, reason="serial stall (injected)")
         return self.inner.latest()
 
     def frames_since(self, t):
         return [] if self._stalled() else self.inner.frames_since(t)
 
     def compute_bias(self):
-        if self.t0 is None:
-            self.t0 = self.clock.now()
+        if self.where is None:
+            self.where = self.pad_position()
         if self._stalled():
             self.stalled_reads += 1
             raise TimeoutError("tactile sensor unavailable (injected stall)")
@@ -70,7 +73,7 @@ def test_sensor_stall_abandons_the_endpoint_and_the_run_goes_on(tmp_path):
 
     def hook(cell):
         # stalls as the first exploration starts, long enough for every retry of one touch
-        s = StallingSensor(cell.tactile, cell.clock, duration=1.0)
+        s = StallingSensor(cell.tactile, lambda: cell.arm.frame_pose("pad")[:3, 3])
         cell.tactile = s
         cell.motion.tactile = s
         holder["sensor"] = s
@@ -115,8 +118,11 @@ def test_unreachable_exploration_points_are_skipped_with_a_reason(tmp_path):
                                  cell_hook=hook)
     assert outcome.ok, outcome.reason
     skipped = _events(outcome, "skip_point")
-    assert skipped and all("unreachable" in e["reason"] for e in skipped)
-    assert all(e["point"][1] < -0.085 for e in skipped)
+    assert skipped and all(e["reason"].startswith("unreachable") for e in skipped)
+    injected = [e for e in skipped if "beyond y -0.09 m" in e["reason"]]
+    assert injected and all(e["point"][1] < -0.085 for e in injected)
+    # the run went on past the skipped points: the other end was explored and a model came out
+    assert outcome.result["touches"] > 0 and len(outcome.result["cables"]) == 1
 
 
 @pytest.mark.slow
