@@ -100,29 +100,29 @@ def test_sensor_stall_abandons_the_endpoint_and_the_run_goes_on(tmp_path):
 @pytest.mark.slow
 def test_unreachable_exploration_points_are_skipped_with_a_reason(tmp_path):
     def hook(cell):
-        """The arm cannot reach beyond y < -0.09 m (as if an obstacle stood there)."""
+        """The arm cannot reach y < -0.14 m (as if an obstacle stood there)."""
         mc = cell.motion
         for name in ("move_to", "move_linear"):
             inner = getattr(mc, name)
 
             def wrapped(T, frame="pad", *a, _inner=inner, **k):
-                if frame == "pad" and T[1, 3] < -0.09:
+                if frame == "pad" and T[1, 3] < -0.14:
                     return DoneHandle(MotionResult(MotionStatus.UNREACHABLE,
-                                                   "out_of_reach: beyond y -0.09 m",
+                                                   "out_of_reach: beyond y -0.14 m",
                                                    cell.arm.joint_positions()))
                 return _inner(T, frame, *a, **k)
 
             setattr(mc, name, wrapped)
 
-    outcome = run_reconstruction(RunOptions(scene="cs1_clear", out_dir=tmp_path / "run"),
+    outcome = run_reconstruction(RunOptions(scene="cs2_clear", out_dir=tmp_path / "run"),
                                  cell_hook=hook)
     assert outcome.ok, outcome.reason
     skipped = _events(outcome, "skip_point")
     assert skipped and all(e["reason"].startswith("unreachable") for e in skipped)
-    injected = [e for e in skipped if "beyond y -0.09 m" in e["reason"]]
-    assert injected and all(e["point"][1] < -0.085 for e in injected)
-    # the run went on past the skipped points: the other end was explored and a model came out
-    assert outcome.result["touches"] > 0 and len(outcome.result["cables"]) == 1
+    injected = [e for e in skipped if "beyond y -0.14 m" in e["reason"]]
+    assert injected and all(e["point"][1] < -0.135 for e in injected)
+    # the run went on past the skipped points: the other ends were explored, models came out
+    assert outcome.result["touches"] > 0 and len(outcome.result["cables"]) == 2
 
 
 @pytest.mark.slow
