@@ -32,6 +32,9 @@ IDEAS = (
     "height_check",  # a "cable" contact far above the plane is an obstacle's edge, not the cable
     "directed_stop",  # stop at an endpoint only when arriving along it (not across, at a crossing)
 )
+# Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
+# on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).
+DEFAULT_OFF = ("firm_press",)
 
 
 @runtime_checkable
@@ -125,8 +128,8 @@ class ExplorationParams:
     safety envelope's pad deformation limit), ``dwell_s`` (``default``: the
     pause whose frames are averaged into the tactile map), ``settle_s``
     (``paper``: the pause after each Δz step before its touch check),
-    ``disabled_ideas``
-    (``default`` mode ideas switched off, for ablations; see :data:`IDEAS`).
+    ``disabled_ideas`` / ``enabled_ideas`` (``default`` mode ideas switched
+    off / on, for ablations; see :data:`IDEAS` and :data:`DEFAULT_OFF`).
     """
 
     mode: str = "default"
@@ -154,6 +157,7 @@ class ExplorationParams:
     dwell_s: float = 0.05
     settle_s: float = 0.02
     disabled_ideas: tuple[str, ...] = ()
+    enabled_ideas: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -167,9 +171,9 @@ class ExplorationParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ExplorationParams.{name} must be finite and > 0, got {value}")
-        unknown = set(self.disabled_ideas) - set(IDEAS)
+        unknown = (set(self.disabled_ideas) | set(self.enabled_ideas)) - set(IDEAS)
         if unknown:
-            raise ValueError(f"ExplorationParams.disabled_ideas: unknown {sorted(unknown)}; "
+            raise ValueError(f"ExplorationParams ideas: unknown {sorted(unknown)}; "
                              f"the default mode's ideas are {IDEAS}")
         if self.max_steps_per_endpoint < 1:
             raise ValueError("ExplorationParams.max_steps_per_endpoint must be >= 1")
@@ -180,11 +184,13 @@ class ExplorationParams:
         """Whether the ``default`` mode's ``idea`` (one of :data:`IDEAS`) is on.
 
         ``paper`` uses none of them; ``default`` all but ``disabled_ideas``
-        (for the benchmark's ablations).
+        and :data:`DEFAULT_OFF` (unless in ``enabled_ideas``), for ablations.
         """
         if idea not in IDEAS:
             raise ValueError(f"unknown idea {idea!r}; one of {IDEAS}")
-        return self.mode == "default" and idea not in self.disabled_ideas
+        if self.mode != "default" or idea in self.disabled_ideas:
+            return False
+        return idea not in DEFAULT_OFF or idea in self.enabled_ideas
 
 
 Segmenter = Callable[..., Any]

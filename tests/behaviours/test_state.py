@@ -75,3 +75,18 @@ def test_splice_refuses_a_graph_that_is_not_one_chain():
     endpoint_tasks(c, o)
     c.partner = {}  # nothing joins the two segments
     assert splice_walks(c) is None
+
+
+def test_ideas_switch_on_and_off():
+    import pytest
+
+    from behaviours.backends import IDEAS, ExplorationParams
+
+    default = ExplorationParams()
+    assert all(default.uses(i) for i in IDEAS if i != "firm_press")
+    assert not default.uses("firm_press")  # measured not to pay: off unless enabled
+    assert ExplorationParams(enabled_ideas=("firm_press",)).uses("firm_press")
+    assert not ExplorationParams(disabled_ideas=("prediction",)).uses("prediction")
+    assert not any(ExplorationParams(mode="paper").uses(i) for i in IDEAS)
+    with pytest.raises(ValueError, match="unknown"):
+        ExplorationParams(enabled_ideas=("telepathy",))
