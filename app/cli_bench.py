@@ -15,6 +15,7 @@ from app.bench import (
     RANDOM_SEED_BASE,
     BenchError,
     bench_document,
+    machine_info,
     plan_jobs,
     run_job,
     run_sweep,
@@ -63,10 +64,11 @@ def _bench(args: argparse.Namespace, worker=run_job) -> int:
     except BenchError as err:
         print(f"cabletouch bench: error: {err}", file=sys.stderr)
         return 2
+    machine = machine_info()  # the code as it was when the sweep started
     start = time.perf_counter()
     rows = run_sweep(jobs, worker=worker, max_workers=args.jobs,
                      show_progress=not args.no_progress)
-    doc = bench_document(rows, _command_line(args), time.perf_counter() - start)
+    doc = bench_document(rows, _command_line(args), time.perf_counter() - start, machine)
     write_bench_json(out / "bench.json", doc)
     md = write_bench_md(out / "bench.md", doc)
     errors = [r for r in rows if r.get("status") == "error"]
