@@ -158,6 +158,7 @@ class ExplorationParams:
     settle_s: float = 0.02
     disabled_ideas: tuple[str, ...] = ()
     enabled_ideas: tuple[str, ...] = ()
+    registration_back_m: float = 0.012  # touch_registration: probe this far before the endpoint
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

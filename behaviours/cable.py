@@ -191,9 +191,10 @@ class RegisterTouch(Leaf):
     """Shift every cable's visual points onto where the pad felt the cables (``default``).
 
     Runs once, after every exploration and before the merges. The camera's
-    calibration error is the same for every cable, so the touches of all
-    cables next to what the camera saw (:func:`registration_groups`) estimate
-    one in-plane offset (:func:`perception.registration.estimate_planar_offset`),
+    calibration error is the same for every cable, so the registration probes
+    of all cables (one on the seen cable just before each endpoint, see
+    ``BeginExploration``; :func:`registration_groups`) estimate one in-plane
+    offset (:func:`perception.registration.estimate_planar_offset`),
     applied to all visual points, endpoints and segments. ``paper`` (or the
     idea switched off): SUCCESS, nothing changed. Always SUCCESS; the estimate
     is recorded as a ``touch_registration`` event.
@@ -210,11 +211,17 @@ class RegisterTouch(Leaf):
         if not self.params.uses("touch_registration"):
             return Status.SUCCESS
         cables = [c for c in self.get_input("cables") if c.ordering is not None]
-        groups = [g for c in cables for g in registration_groups(c, self.params.delta_y)]
-        fit = registration.estimate_planar_offset(groups, self.get_input("plane").normal)
+        groups = [g for c in cables for g in registration_groups(c)]
+        fit = registration.estimate_planar_offset(
+            groups, self.get_input("plane").normal, extend_m=0.0, min_points=2, min_points_2d=2)
+        z = self.get_input("plane").normal
+        across = [float(np.cross(z, (piece[1] - piece[0]) / np.linalg.norm(piece[1] - piece[0]))
+                        @ (felt[0] - piece.mean(axis=0))) for piece, felt in groups]
         self.backends.recorder.event(
             "touch_registration", offset=fit.offset.tolist(), used=fit.used, rank=fit.rank,
-            rms_before_m=fit.rms_before_m, rms_after_m=fit.rms_after_m)
+            rms_before_m=fit.rms_before_m, rms_after_m=fit.rms_after_m,
+            probes=[{"visual": piece.mean(axis=0).tolist(), "felt": felt[0].tolist(),
+                     "across_m": a} for (piece, felt), a in zip(groups, across, strict=True)])
         if not fit.applied:
             self.feedback_message = f"no correction ({fit.used} touches next to the visual cloud)"
             return Status.SUCCESS
@@ -284,25 +291,19 @@ class FitBSpline(_CableLeaf):
         return Status.SUCCESS
 
 
-def registration_groups(c, delta_y: float, per_end: int = 2) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Visual segments paired with the touches felt right past their endpoints.
+def registration_groups(c: CableWork, half_length_m: float = 0.005
+                        ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """One (visual curve piece, felt point) group per registration probe of the cable.
 
-    For each exploration walk from endpoint j: its first ``per_end`` points
-    with the segment that ends at j; when it reached endpoint k, its last
-    ``per_end`` points with the segment that ends at k. Only points within
-    ``2.5 Δy`` of that endpoint count (farther ones are beyond what the camera
-    saw next to them).
+    Each probe touched the seen cable just before an endpoint; the piece is
+    the visual curve there (a straight ±``half_length_m`` along its tangent),
+    so only the felt point's offset *across* the cable counts.
     """
-    o = c.ordering
     groups = []
-    for j, k, pts in c.walks:
-        pts = np.asarray(pts, dtype=float).reshape(-1, 3)
-        for end, near in ((j, pts[:per_end]), (k, pts[-per_end:])):
-            if end is None or end >= 2 * len(o.segments) or not len(near):
-                continue
-            close = np.linalg.norm(near - o.endpoints[end], axis=1) < 2.5 * delta_y
-            if close.any():
-                groups.append((o.segments[end // 2], near[close]))
+    for visual, felt, tangent in c.registration_pairs:
+        v, t = np.asarray(visual, dtype=float), np.asarray(tangent, dtype=float)
+        groups.append((np.vstack([v - half_length_m * t, v + half_length_m * t]),
+                       np.asarray(felt, dtype=float).reshape(1, 3)))
     return groups
 
 

@@ -129,6 +129,9 @@ class BeginExploration(Leaf):
         )
         if task.index in task.cable.reached:
             state.finish(f"endpoint {task.index} already reached from another endpoint")
+        elif p.uses("touch_registration"):
+            state.registration_point, state.registration_tangent = _registration_probe(
+                task, plane, p.registration_back_m)
         self.backends.motion.set_plane(plane.point, plane.normal)
         self.set_endpoint_progress({"cable": task.cable.index, "endpoint": task.index})
         self.backends.recorder.event("explore_start", cable=task.cable.index,
@@ -148,10 +151,18 @@ class ComputeExplorationPoint(_StateLeaf):
         st = self.state
         st.steps += 1
         pl = st.plane
-        target = geo.exploration_point(st.last_point, st.R_d, self.params.delta_y)
-        st.target_point = geo.project_on_plane(target, pl.point, pl.normal)
+        R = st.R_d
+        if st.registration_point is not None:  # default: first a probe on the seen cable
+            st.probing_registration = True
+            st.target_point = st.registration_point
+            R = geo.orientation_along(pl.normal, st.registration_tangent)
+            st.registration_point = None
+        else:
+            st.probing_registration = False
+            target = geo.exploration_point(st.last_point, st.R_d, self.params.delta_y)
+            st.target_point = geo.project_on_plane(target, pl.point, pl.normal)
         above = st.target_point + self.params.safe_height_m * pl.normal
-        st.pose_above = pad_pose(st.R_d, above)
+        st.pose_above = pad_pose(R, above)
         st.touched, st.decision, st.failure, st.failure_reason = False, "", "", ""
         st.tactile_map, st.contact_pose = None, None
         self.feedback_message = f"step {st.steps}: target {np.round(st.target_point, 4).tolist()}"
@@ -458,6 +469,14 @@ class AddTactilePoint(_StateLeaf):
 
     def step(self) -> Status:
         st = self.state
+        if st.probing_registration:  # the registration probe: kept apart, the walk not moved
+            st.probing_registration = False
+            if st.decision == "cable" and st.new_points:
+                st.task.cable.registration_pairs.append(
+                    (st.target_point.copy(), st.new_points[0], st.registration_tangent))
+            st.new_points = []
+            self.feedback_message = f"registration probe: {st.decision}"
+            return Status.SUCCESS
         if st.decision != "cable" or not st.new_points:
             self.feedback_message = "not a cable contact"
             return Status.FAILURE
@@ -483,6 +502,27 @@ class AddTactilePoint(_StateLeaf):
         st.schedule.reset(st.R_d)
         self.feedback_message = f"added {np.round(p_new, 4).tolist()}"
         return Status.SUCCESS
+
+
+def _registration_probe(task: EndpointTask, plane: Plane,
+                        back_m: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The visual point ``back_m`` of arc length before the endpoint, and the tangent there.
+
+    (None, None) when the endpoint's segment is shorter than ``back_m`` + 5 mm:
+    too little seen cable to probe without falling off its end.
+    """
+    h = np.asarray(task.history, dtype=float).reshape(-1, 3)[::-1]  # endpoint first
+    if len(h) < 2:
+        return None, None
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(h, axis=0), axis=1))]
+    if s[-1] < back_m + 0.005:
+        return None, None
+    q = np.array([np.interp(back_m, s, h[:, k]) for k in range(3)])
+    i = int(np.searchsorted(s, back_m))
+    a, b = h[min(i + 1, len(h) - 1)], h[max(i - 1, 0)]
+    tangent = b - a  # pointing toward the endpoint
+    tangent = tangent / (np.linalg.norm(tangent) or 1.0)
+    return geo.project_on_plane(q, plane.point, plane.normal), tangent
 
 
 def _ahead(history: np.ndarray, target: np.ndarray | None, z: np.ndarray,

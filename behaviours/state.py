@@ -45,6 +45,9 @@ class CableWork:
     walks: list[tuple[int, int | None, list[np.ndarray]]] = field(default_factory=list)
     true_ends: set[int] = field(default_factory=set)  # endpoints whose walk found a true end
     tactile_points: list[np.ndarray] = field(default_factory=list)
+    # (visual point, felt point, unit tangent) of each registration probe (touch_registration)
+    registration_pairs: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=list)
     touches: int = 0
     reasons: list[str] = field(default_factory=list)
     merged_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -104,6 +107,10 @@ class ExplorationState:
     added: list[np.ndarray] = field(default_factory=list)  # this walk's tactile points, in order
     reached: int | None = None  # the endpoint this walk reached
     true_end: bool = False  # the walk ended because the bounded search found nothing
+    # default (touch_registration): a first probe on the visible cable before the endpoint
+    registration_point: np.ndarray | None = None  # visual point to probe (pending while set)
+    registration_tangent: np.ndarray | None = None
+    probing_registration: bool = False
 
     def finish(self, reason: str) -> None:
         if not self.done:

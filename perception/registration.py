@@ -32,8 +32,8 @@ class PlanarOffset:
     offset: np.ndarray  # (3,)
     used: int  # tactile points that constrained it
     rank: int  # 0: no correction, 1: across one direction only, 2: full in-plane
-    rms_before_m: float
-    rms_after_m: float
+    rms_before_m: float  # RMS across-curve offset of the felt points, before the shift
+    rms_after_m: float  # and after
 
     @property
     def applied(self) -> bool:
@@ -115,7 +115,7 @@ def estimate_planar_offset(
     *,
     extend_m: float = 0.015,
     max_distance_m: float = 0.006,
-    inlier_m: float = 0.0015,
+    inlier_m: float = 0.002,
     min_points: int = 2,
     iterations: int = 3,
     isotropy: float = 0.25,
@@ -133,7 +133,7 @@ def estimate_planar_offset(
     take part. With fewer than ``min_points`` left, or an estimate beyond
     ``max_offset_m`` (that is no calibration error), no correction is made
     (rank 0), and likewise when the shift does not bring the points closer
-    (RMS distance after > ``min_gain`` × before). The shift is the one most
+    (RMS across-curve offset after > ``min_gain`` × before). The shift is the one most
     across-curve offsets agree on within ``inlier_m`` (:func:`_consensus`): a
     full 2-D shift needs ``min_points_2d`` agreeing touches on curves at
     least ``asin(isotropy)`` apart in direction; otherwise only the
@@ -175,7 +175,7 @@ def estimate_planar_offset(
     got = associate(np.zeros(3))
     if got is None or len(got[1]) < min_points:
         return zero
-    rms_before = float(np.sqrt(np.mean(got[2] ** 2)))
+    rms_before = float(np.sqrt(np.mean(got[1] ** 2)))  # across the curves
     used = rank = 0
     for _ in range(iterations):
         A, r, _d = got
@@ -195,7 +195,7 @@ def estimate_planar_offset(
     got = associate(offset)
     if got is None:
         return zero
-    rms_after = float(np.sqrt(np.mean(got[2] ** 2)))
+    rms_after = float(np.sqrt(np.mean(got[1] ** 2)))
     if rms_after > min_gain * rms_before:
         return PlanarOffset(np.zeros(3), used, 0, rms_before, rms_before)
     return PlanarOffset(offset, used, rank, rms_before, rms_after)

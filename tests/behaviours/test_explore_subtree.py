@@ -47,14 +47,17 @@ def test_exploration_bridges_the_gap_and_stops_at_the_other_endpoint(tmp_path, m
 
 
 def test_default_needs_fewer_touches_than_paper(tmp_path):
-    counts = {}
+    counts, probes = {}, 0
     for mode in ("paper", "default"):
         py_trees.blackboard.Blackboard.clear()
         tree, backends, *_rest, clock, work, _o = setup_scene(tmp_path, mode)
         assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
         counts[mode] = (work.touches, clock.now())
+        if mode == "default":
+            probes = len(work.registration_pairs)  # touch_registration: one per endpoint probed
+    assert probes >= 2
     # the outer ends: paper searches ±60° (8 rotations), default ±30° (4) at a likely true end
-    assert counts["paper"][0] - counts["default"][0] >= 2 * (8 - 4)
+    assert counts["paper"][0] - (counts["default"][0] - probes) >= 2 * (8 - 4)
 
 
 def _run(tmp_path, mode, **params):
