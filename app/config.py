@@ -64,7 +64,30 @@ class Exploration(_Strict):
     touch_threshold_m: Annotated[float, Field(gt=0.0, le=0.005)] = 0.0002
     descent_speed_m_s: Annotated[float, Field(gt=0.0, le=0.1)] = 0.02
     max_descent_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.04
+    max_depth_below_plane_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.003
     touch_retries: Annotated[int, Field(ge=0, le=10)] = 2
+    # default mode only (see behaviours/backends.py ExplorationParams and docs/blackboard.md)
+    end_cone_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 30.0
+    transit_height_m: Annotated[float, Field(gt=0.0, le=0.3)] = 0.05
+    hover_height_m: Annotated[float, Field(gt=0.0, le=0.3)] = 0.02
+    obstacle_margin_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.003
+    press_depth_m: Annotated[float, Field(gt=0.0, le=0.005)] = 0.001
+    dwell_s: Annotated[float, Field(gt=0.0, le=2.0)] = 0.05
+    settle_s: Annotated[float, Field(gt=0.0, le=2.0)] = 0.02
+    registration_back_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.012
+    disabled_ideas: list[str] = []
+    enabled_ideas: list[str] = []
+
+    @field_validator("disabled_ideas", "enabled_ideas")
+    @classmethod
+    def _known_ideas(cls, v: list[str]) -> list[str]:
+        from behaviours.backends import IDEAS
+
+        unknown = sorted(set(v) - set(IDEAS))
+        if unknown:
+            raise ValueError(f"unknown idea(s) {unknown}; known: {', '.join(IDEAS)}")
+        return v
+
 
 
 class Pose(_Strict):
@@ -199,6 +222,19 @@ class CellConfig(_Strict):
     perception: PerceptionConfig = PerceptionConfig()
     sim: SimConfig = SimConfig()
     run: RunConfig = RunConfig()
+
+    @model_validator(mode="after")
+    def _exploration_inside_the_envelope(self) -> CellConfig:
+        if self.exploration.max_depth_below_plane_m > self.safety.max_depth_below_plane_m:
+            raise ValueError(
+                f"exploration.max_depth_below_plane_m ({self.exploration.max_depth_below_plane_m})"
+                f" must not exceed safety.max_depth_below_plane_m "
+                f"({self.safety.max_depth_below_plane_m}): every descent would be refused")
+        if self.exploration.press_depth_m > self.safety.max_pad_deformation_m:
+            raise ValueError(
+                f"exploration.press_depth_m ({self.exploration.press_depth_m}) must not exceed "
+                f"safety.max_pad_deformation_m ({self.safety.max_pad_deformation_m})")
+        return self
 
     def with_overrides(self, **sections: dict[str, Any]) -> CellConfig:
         """A copy with some fields of some sections replaced, validated again."""

@@ -216,7 +216,13 @@ def exploration_params(cfg: CellConfig):
         max_steps_per_endpoint=e.max_steps_per_endpoint,
         rotation_cone=np.radians(e.rotation_cone_deg).item(),
         touch_threshold_m=e.touch_threshold_m, descent_speed_m_s=e.descent_speed_m_s,
-        max_descent_m=e.max_descent_m, touch_retries=e.touch_retries,
+        max_descent_m=e.max_descent_m, max_depth_below_plane_m=e.max_depth_below_plane_m,
+        touch_retries=e.touch_retries, end_cone=np.radians(e.end_cone_deg).item(),
+        transit_height_m=e.transit_height_m, hover_height_m=e.hover_height_m,
+        obstacle_margin_m=e.obstacle_margin_m, pad_pitch_m=cfg.tactile.pitch_m,
+        press_depth_m=e.press_depth_m, dwell_s=e.dwell_s, settle_s=e.settle_s,
+        registration_back_m=e.registration_back_m, disabled_ideas=tuple(e.disabled_ideas),
+        enabled_ideas=tuple(e.enabled_ideas),
     )
 
 

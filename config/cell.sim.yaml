@@ -22,6 +22,10 @@ exploration:
   descent_speed_m_s: 0.02
   max_descent_m: 0.04
   touch_retries: 2
+  max_depth_below_plane_m: 0.003   # a descent ends here at the latest (inside safety's 0.004)
+  # default mode only: its ideas (behaviours/backends.py IDEAS) can be switched off/on for ablations
+  disabled_ideas: []
+  enabled_ideas: []
 
 camera:
   backend: sim

@@ -147,3 +147,25 @@ def test_sim_config_carries_the_simulated_pads_calibration():
     cal = load_config(SIM).calibration.tactile
     assert np.allclose(cal.gain_m_per_V, told["gain_m_per_V"], rtol=5e-5)
     assert cal.offset_m == told["offset_m"]
+
+
+def test_exploration_defaults_are_the_leaves_defaults():
+    """The configuration's defaults and ExplorationParams' cannot drift apart."""
+    import dataclasses
+
+    from app.runner import exploration_params
+    from behaviours.backends import ExplorationParams
+
+    mapped = dataclasses.asdict(exploration_params(validate_config({})))
+    for key, value in dataclasses.asdict(ExplorationParams()).items():
+        if isinstance(value, float):
+            assert mapped[key] == pytest.approx(value), key
+        else:
+            assert mapped[key] == value, key
+
+
+def test_unknown_idea_and_descent_deeper_than_the_envelope_are_refused():
+    with pytest.raises(ConfigError, match="exploration.disabled_ideas.*unknown idea"):
+        validate_config({"exploration": {"disabled_ideas": ["telepathy"]}})
+    with pytest.raises(ConfigError, match="must not exceed safety.max_depth_below_plane_m"):
+        validate_config({"exploration": {"max_depth_below_plane_m": 0.005}})
