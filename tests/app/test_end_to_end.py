@@ -82,3 +82,38 @@ def test_result_json_schema_and_record(runs):
     for name in ("frames/rgb.png", "frames/depth.png", "masks/cables.png", "clouds/support.ply",
                  "ground_truth.json"):
         assert (outcome.record_dir / name).is_file(), name
+
+
+@pytest.mark.slow
+def test_a_composed_task_runs_the_reconstruction_then_hovers_along_each_cable(tmp_path):
+    """inspect_and_trace.xml includes the reconstruction as a SubTree, then traces the cables."""
+    seen: dict = {"trajectories": []}
+
+    def hook(cell):
+        seen["cell"] = cell
+        execute = cell.arm.execute
+
+        def timed_execute(traj):  # remember when each trajectory started
+            seen["trajectories"].append((cell.clock.now(), traj))
+            return execute(traj)
+
+        cell.arm.execute = timed_execute
+
+    outcome = run_reconstruction(
+        RunOptions(scene="cs2_clear", tree="inspect_and_trace", out_dir=tmp_path / "run"),
+        cell_hook=hook)
+    assert outcome.ok, outcome.reason
+    assert len(outcome.result["cables"]) == 2 and outcome.result["metrics"]["topology_ok"]
+    rec = load_record(outcome.record_dir)
+    changes = [c for t in rec.ticks if t["kind"] == "tick" for c in t["changed"]]
+    hover = [c for c in changes if c["name"].endswith("HoverAlong") and c["status"] == "SUCCESS"]
+    assert hover and "skipped 0" in hover[-1]["feedback"]
+    # the hover pass came after the last touch and kept the pad in the air all along
+    cell = seen["cell"]
+    last_touch = max(t["t"] for t in rec.touches)
+    n, p0 = cell.world.plane_normal, cell.world.plane_point
+    after = [traj for t0, traj in seen["trajectories"] if t0 > last_touch + 1e-6]
+    assert len(after) >= 10
+    heights = [float((cell.kinematics.fk(q, "pad")[:3, 3] - p0) @ n)
+               for traj in after for q in traj.positions[:: max(1, len(traj.positions) // 20)]]
+    assert min(heights) > 0.01
