@@ -259,7 +259,7 @@ class SortMerged(_CableLeaf):
     def step(self) -> Status:
         c = self.cable
         if self.params.uses("splice_order"):
-            spliced = splice_walks(c)
+            spliced = splice_walks(c, bridge=self.params.mode == "default")
             if spliced is not None and len(spliced) >= 2:
                 c.final_points = spliced
                 self.feedback_message = f"spliced {len(c.walks)} walks"

@@ -147,7 +147,7 @@ def endpoint_tasks(cable: CableWork, ordering: Ordering) -> list[EndpointTask]:
     return tasks
 
 
-def splice_walks(cable: CableWork) -> np.ndarray | None:
+def splice_walks(cable: CableWork, bridge: bool = False) -> np.ndarray | None:
     """The cable's points in order, spliced from its visual segments and tactile walks.
 
     Segment s of ``cable.ordering`` has endpoints 2s, 2s+1. A walk from
@@ -159,6 +159,10 @@ def splice_walks(cable: CableWork) -> np.ndarray | None:
     touches established, which a fresh sort of the merged cloud can get wrong
     at crossings. Returns None when the graph is not one open chain through
     all segments (then re-sort instead).
+
+    ``bridge`` (``default``): at a gap nobody bridged, each side's visual end
+    is cut back to its registration probe's felt point (:func:`trim_gap_ends`)
+    before the spline bridges it.
     """
     o = cable.ordering
     if o is None or not o.segments:
@@ -172,12 +176,15 @@ def splice_walks(cable: CableWork) -> np.ndarray | None:
             link[k] = (j, list(pts)[::-1])
         elif k is None and pts and j in cable.true_ends:
             tails[j] = list(pts)
+    gap_from: dict[int, int] = {}  # endpoint -> endpoint across a bare gap
     for a, b in cable.partner.items():
         if a not in link and b not in link and a != b:
             link[a], link[b] = (b, []), (a, [])
+            gap_from[a], gap_from[b] = b, a
     starts = [e for e in range(n_end) if e not in link]
     if len(starts) != 2:
         return None
+    felt = _felt_at_endpoints(cable) if bridge else {}
     chain: list[np.ndarray] = list(tails.get(starts[0], []))[::-1]
     e, seen = starts[0], set()
     while True:
@@ -185,8 +192,13 @@ def splice_walks(cable: CableWork) -> np.ndarray | None:
         if s in seen:
             return None
         seen.add(s)
-        seg = np.asarray(o.segments[s])
-        chain.extend(seg if e % 2 == 0 else seg[::-1])
+        seg = np.asarray(o.segments[s], dtype=float).reshape(-1, 3)
+        seg = seg if e % 2 == 0 else seg[::-1]
+        if bridge and chain and e in gap_from:  # this segment starts across a bare gap
+            head = np.asarray(chain, dtype=float).reshape(-1, 3)
+            head, seg = trim_gap_ends(head, seg, felt.get(gap_from[e]), felt.get(e))
+            chain = list(head)
+        chain.extend(seg)
         out = e ^ 1
         if out not in link:
             chain.extend(tails.get(out, []))
@@ -196,3 +208,70 @@ def splice_walks(cable: CableWork) -> np.ndarray | None:
     if len(seen) != len(o.segments):
         return None
     return np.asarray(chain, dtype=float).reshape(-1, 3)
+
+
+def _felt_at_endpoints(cable: CableWork, near_m: float = 0.005,
+                       back_m: float = 0.025) -> dict[int, np.ndarray]:
+    """Endpoint -> the felt point of the registration probe made just before it.
+
+    A probe belongs to the endpoint whose own segment passes within
+    ``near_m`` of the probe's visual point no more than ``back_m`` of arc
+    before that endpoint (the nearest such endpoint along the arc).
+    """
+    o = cable.ordering
+    out: dict[int, np.ndarray] = {}
+    for visual, felt, _tangent in cable.registration_pairs:
+        v, best = np.asarray(visual, dtype=float), None
+        for e in range(2 * len(o.segments)):
+            seg = np.asarray(o.segments[e // 2], dtype=float).reshape(-1, 3)
+            chain = seg if e % 2 == 1 else seg[::-1]  # ending at endpoint e
+            back = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(chain[::-1], axis=0),
+                                                       axis=1))][::-1]
+            d = np.linalg.norm(chain - v, axis=1)
+            k = int(np.argmin(d))
+            if d[k] <= near_m and back[k] <= back_m and (best is None or back[k] < best[1]):
+                best = (e, back[k])
+        if best is not None and best[0] not in out:
+            out[best[0]] = np.asarray(felt, dtype=float).reshape(3)
+    return out
+
+
+def _cut_at(chain: np.ndarray, point: np.ndarray, min_gap_m: float = 0.002,
+            window_m: float = 0.03, max_off_m: float = 0.006) -> np.ndarray:
+    """``chain`` (ending at its endpoint) cut after its point nearest ``point``, which
+    replaces the dropped end (kept points closer than ``min_gap_m`` to it dropped too).
+
+    Only the last ``window_m`` of arc is searched (not an earlier pass of the
+    cable); unchanged when ``point`` is farther than ``max_off_m`` from it.
+    """
+    back = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(chain[::-1], axis=0), axis=1))][::-1]
+    d = np.linalg.norm(chain - point, axis=1)
+    d[back > window_m] = np.inf
+    k = int(np.argmin(d))
+    if not d[k] <= max_off_m:
+        return chain
+    if k > 0 and (chain[k] - chain[k - 1]) @ (point - chain[k]) < 0:
+        k -= 1  # the felt point lies before chain[k]: keep only what precedes it
+    kept = chain[:k + 1]
+    kept = kept[np.r_[True, np.linalg.norm(kept[1:] - point, axis=1) > min_gap_m]]
+    return np.vstack([kept, point[None]])
+
+
+def trim_gap_ends(head: np.ndarray, tail: np.ndarray, felt_a: np.ndarray | None,
+                  felt_b: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The two sides of a hidden gap, ``head`` (ending at the gap) and ``tail``
+    (starting at it), each cut back to its registration probe's felt point.
+
+    The visual chain bends where an occluder cuts the cable (the skeleton of
+    an obliquely cut end) and the gap's spline would follow that bend; the
+    probe, ``registration_back_m`` before the end, felt where the cable
+    really is (``felt_a``, ``felt_b``; None: that side unchanged). The spline
+    bridges the gap from there.
+    """
+    head = np.asarray(head, dtype=float).reshape(-1, 3)
+    tail = np.asarray(tail, dtype=float).reshape(-1, 3)
+    if felt_a is not None and len(head) >= 2:
+        head = _cut_at(head, np.asarray(felt_a, dtype=float))
+    if felt_b is not None and len(tail) >= 2:
+        tail = _cut_at(tail[::-1], np.asarray(felt_b, dtype=float))[::-1]
+    return head, tail

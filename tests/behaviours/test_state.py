@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours.exploration import _repair
-from behaviours.state import CableWork, endpoint_tasks, splice_walks
+from behaviours.state import CableWork, endpoint_tasks, splice_walks, trim_gap_ends
 from perception.ordering import ordering_from_segments
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -75,6 +75,35 @@ def test_splice_refuses_a_graph_that_is_not_one_chain():
     endpoint_tasks(c, o)
     c.partner = {}  # nothing joins the two segments
     assert splice_walks(c) is None
+
+
+def test_each_side_of_a_gap_is_cut_back_to_its_felt_point():
+    head, tail = line(0.0, 0.05), line(0.09, 0.15)
+    head[-2:, 1] += 0.004  # the skeleton bends where the occluder cuts the cable
+    felt = np.array([0.04, 0.0005, 0.0])
+    h, t = trim_gap_ends(head, tail, felt, None)
+    assert np.allclose(h[-1], felt) and np.all(np.abs(h[:, 1]) < 0.001)
+    assert np.allclose(t, tail)
+    h, t = trim_gap_ends(head, tail, None, np.array([0.1, 0.0, 0.0]))
+    assert np.allclose(h, head) and np.allclose(t[0], [0.1, 0.0, 0.0]) and len(t) == len(tail) - 2
+    far = np.array([0.04, 0.02, 0.0])  # a probe that felt something else: ignored
+    assert np.allclose(trim_gap_ends(head, tail, far, None)[0], head)
+
+
+def test_splice_trims_a_bare_gap_to_the_registration_probes():
+    c, o = two_segment_cable()
+    endpoint_tasks(c, o)
+    a, b = o.gaps[0].endpoints
+    xa, xb = sorted([o.endpoints[a][0], o.endpoints[b][0]])
+    c.registration_pairs = [(np.array([xa - 0.012, 0, 0]), np.array([xa - 0.012, 0.0003, 0]),
+                             np.array([1.0, 0, 0])),
+                            (np.array([xb + 0.012, 0, 0]), np.array([xb + 0.012, 0.0003, 0]),
+                             np.array([-1.0, 0, 0]))]
+    plain, trimmed = splice_walks(c), splice_walks(c, bridge=True)
+    assert len(trimmed) == len(plain) - 4
+    x = trimmed[:, 0]
+    assert np.all(np.diff(x) > 0) or np.all(np.diff(x) < 0)
+    assert np.isclose(np.max(np.abs(trimmed[:, 1])), 0.0003)
 
 
 def test_ideas_switch_on_and_off():
