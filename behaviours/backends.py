@@ -31,6 +31,8 @@ IDEAS = (
     "touch_registration",  # the visual cloud is shifted onto where the pad felt the cable
     "height_check",  # a "cable" contact far above the plane is an obstacle's edge, not the cable
     "directed_stop",  # stop at an endpoint only when arriving along it (not across, at a crossing)
+    "crossing_step",  # at a cable-on-cable contact (self-crossing) the walk steps over it
+    "probe_shift",  # the walk starts shifted by its registration probe's across-cable offset
 )
 # Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
 # on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).

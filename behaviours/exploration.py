@@ -407,7 +407,15 @@ class ClassifyContact(_StateLeaf):
                 n = st.plane.normal
                 h = float((st.contact_pose[:3, 3] - st.plane.point) @ n)
                 limit = 2.0 * task.cable.radius_m + self.params.obstacle_margin_m
-                if h > limit:  # the pad stopped on something standing on the support
+                crossing = 4.0 * task.cable.radius_m + self.params.obstacle_margin_m
+                if h > limit and h <= crossing and self.params.uses("crossing_step") \
+                        and _in_gap(st, self.params) and _felt(st):
+                    # as high as two cables: one lying over the other, a self-crossing
+                    st.decision = "crossing"
+                    self.backends.recorder.event(
+                        "crossing", cable=task.cable.index, endpoint=task.index,
+                        height_m=h, point=st.target_point.tolist())
+                elif h > limit:  # the pad stopped on something standing on the support
                     st.decision = "plane"
                     self.backends.recorder.event(
                         "obstacle", cable=task.cable.index, endpoint=task.index,
@@ -474,15 +482,57 @@ class AddTactilePoint(_StateLeaf):
             if st.decision == "cable" and st.new_points:
                 st.task.cable.registration_pairs.append(
                     (st.target_point.copy(), st.new_points[0], st.registration_tangent))
+                if self.params.uses("probe_shift"):
+                    _shift_walk(st, st.new_points[0] - st.target_point)
             st.new_points = []
             self.feedback_message = f"registration probe: {st.decision}"
+            return Status.SUCCESS
+        z = st.plane.normal
+        p = self.params
+        if st.decision == "cable" and st.new_points and p.uses("crossing_step") \
+                and _in_gap(st, p) and _felt(st) and _crossed(st) < _MAX_CROSSING_STEPS:
+            balance = _column_balance(st.tactile_map)
+            turn = _turn(st.schedule.base[:, 1], st.new_points[0] - st.last_point, z)
+            if balance < _MIN_BALANCE or turn > _MAX_TURN:
+                # a corner clip (the cable under one column only) or a felt point off the
+                # heading: near a crossing, the other branch (or the cloth it tents)
+                st.decision = "crossing"
+                self.backends.recorder.event(
+                    "crossing", cable=st.task.cable.index, endpoint=st.task.index,
+                    balance=balance, turn_deg=float(np.degrees(turn)),
+                    point=st.target_point.tolist())
+        if st.decision == "crossing" and _crossed(st) < _MAX_CROSSING_STEPS:
+            # step over the crossing along the last good heading: the cable goes on
+            # under (or over) the other branch
+            st.crossed = _crossed(st) + 1  # (attributes of this leaf's own)
+            st.stepped_over = getattr(st, "stepped_over", 0) + 1
+            st.R_d = st.schedule.base
+            if p.uses("prediction"):  # the curve (and the gap's other end) ahead
+                try:
+                    hist = np.vstack(st.history[-4:])
+                    target = st.target if _ahead(hist, st.target, z) else None
+                    d = geo.predict_direction(
+                        hist, z, target=target, step=p.delta_y,
+                        target_tangent=st.target_tangent if target is not None else None)
+                    st.R_d = geo.orientation_along(z, d)
+                except ValueError:
+                    pass  # too short a history: the last good heading
+            ahead = geo.project_on_plane(
+                geo.exploration_point(st.last_point, st.R_d, p.delta_y),
+                st.plane.point, z)
+            p_new = ahead + st.task.cable.radius_m * z if p.uses("axis_height") else ahead
+            st.task.cable.tactile_points.append(p_new)
+            st.added.append(p_new)
+            st.history.append(p_new)
+            st.last_point = p_new
+            st.schedule.reset(st.R_d)
+            self.feedback_message = f"crossing {st.crossed}: stepped over"
             return Status.SUCCESS
         if st.decision != "cable" or not st.new_points:
             self.feedback_message = "not a cable contact"
             return Status.FAILURE
+        st.crossed = 0
         p_new = st.new_points[0]
-        z = st.plane.normal
-        p = self.params
         st.task.cable.tactile_points.append(p_new)
         st.added.append(p_new)
         try:
@@ -502,6 +552,71 @@ class AddTactilePoint(_StateLeaf):
         st.schedule.reset(st.R_d)
         self.feedback_message = f"added {np.round(p_new, 4).tolist()}"
         return Status.SUCCESS
+
+
+_MAX_CROSSING_STEPS = 3  # crossing_step: at most this many steps in a row over a crossing
+_MAX_TURN = np.radians(60.0)  # crossing_step: a felt point turning more is the other branch
+
+
+_MIN_BALANCE = 0.1  # crossing_step: a cable along the heading presses both columns alike
+
+
+def _column_balance(tactile_map: np.ndarray | None) -> float:
+    """min / max of the pad's column sums (columns run along the heading, pad y):
+    about 1 when the cable lies along the pad, near 0 when it clips one corner."""
+    if tactile_map is None:
+        return 1.0
+    T = np.asarray(tactile_map, dtype=float)
+    cols = (T - T.min()).sum(axis=0)
+    top = float(cols.max())
+    return 1.0 if top <= 0 or len(cols) < 2 else float(cols.min()) / top
+
+
+def _crossed(st: ExplorationState) -> int:
+    """crossing_step: how many steps in a row the walk has stepped over a crossing."""
+    return int(getattr(st, "crossed", 0))
+
+
+def _felt(st: ExplorationState) -> bool:
+    """crossing_step: whether this walk has felt the cable itself (not only stepped over):
+    from the start a high contact is the cloth tented over a crossing, not the cable."""
+    return len(st.added) > int(getattr(st, "stepped_over", 0))
+
+
+def _in_gap(st: ExplorationState, params) -> bool:
+    """Whether the walk explores a gap (its endpoint has a partner across it)."""
+    cable = st.task.cable
+    if params.uses("repair_gaps"):
+        return st.task.index in cable.partner
+    return st.target is not None
+
+
+def _turn(heading: np.ndarray, step: np.ndarray, z: np.ndarray) -> float:
+    """Unsigned angle (rad) between ``heading`` and ``step``, both projected on the plane."""
+    a = heading - (heading @ z) * z
+    b = step - (step @ z) * z
+    n = float(np.linalg.norm(a) * np.linalg.norm(b))
+    return 0.0 if n < 1e-12 else float(np.arccos(np.clip(a @ b / n, -1.0, 1.0)))
+
+
+_MAX_PROBE_SHIFT_M = 0.008  # probe_shift: a larger offset is taken for a bad probe
+
+
+def _shift_walk(st: ExplorationState, offset: np.ndarray) -> None:
+    """probe_shift: move the walk's start (and the seen chain it predicts from) across
+    the cable by the registration probe's across-cable offset (felt - seen)."""
+    z = st.plane.normal
+    t = np.asarray(st.registration_tangent if st.registration_tangent is not None
+                   else st.R_d[:, 1], dtype=float)
+    t = t - (t @ z) * z
+    t = t / (np.linalg.norm(t) or 1.0)
+    d = np.asarray(offset, dtype=float)
+    d = d - (d @ z) * z
+    d = d - (d @ t) * t  # across the cable only: along it the probe says nothing
+    if not np.linalg.norm(d) <= _MAX_PROBE_SHIFT_M:
+        return
+    st.history = [q + d for q in st.history]
+    st.last_point = st.last_point + d
 
 
 def _registration_probe(task: EndpointTask, plane: Plane,

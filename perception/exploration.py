@@ -215,6 +215,11 @@ class RotationSchedule:
         return self._i
 
     @property
+    def base(self) -> np.ndarray | None:
+        """The R_d the search rotates about (the direction of the last good step)."""
+        return None if self._base is None else self._base.copy()
+
+    @property
     def exhausted(self) -> bool:
         return self._i >= len(self.angles)
 

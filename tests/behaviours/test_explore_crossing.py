@@ -1,0 +1,74 @@
+"""The default mode's crossing_step / probe_shift helpers (a self-crossing under a cloth)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from behaviours import exploration as ex
+from behaviours.state import CableWork, EndpointTask, ExplorationState
+from perception import exploration as geo
+from perception.plane import Plane
+
+Z = np.array([0.0, 0.0, 1.0])
+PLANE = Plane(point=np.zeros(3), normal=Z)
+
+
+def _state(history: list[list[float]]) -> ExplorationState:
+    cable = CableWork(index=0, radius_m=0.004)
+    h = np.asarray(history, dtype=float)
+    task = EndpointTask(cable=cable, index=1, point=h[-1], previous_point=h[-2], history=h)
+    R = geo.orientation_from(Z, h[-2], h[-1])
+    sched = geo.RotationSchedule(math.radians(15), math.radians(60))
+    sched.reset(R)
+    return ExplorationState(task=task, plane=PLANE, schedule=sched, R_d=R,
+                            last_point=h[-1].copy(), history=[q.copy() for q in h])
+
+
+def test_column_balance_tells_a_cable_along_the_pad_from_a_corner_clip():
+    along = np.zeros((6, 2))
+    along[2:4, :] = 1e-3  # the cable under both columns (along the pad's y)
+    corner = np.zeros((6, 2))
+    corner[5, 1] = 1e-3  # one taxel at the pad's edge: a corner clip
+    assert ex._column_balance(along) == 1.0
+    assert ex._column_balance(corner) < 0.1
+    assert ex._column_balance(None) == 1.0
+    assert ex._column_balance(np.zeros((6, 2))) == 1.0  # no contact: nothing to judge
+
+
+def test_a_walk_counts_as_felt_only_with_a_point_it_did_not_step_over():
+    st = _state([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    assert not ex._felt(st)
+    st.added.append(np.array([0.02, 0.0, 0.0]))
+    assert ex._felt(st)
+    st.stepped_over = 1  # that point was a step over a crossing, not felt
+    assert not ex._felt(st)
+    assert ex._crossed(st) == 0
+
+
+def test_turn_is_measured_in_the_plane():
+    assert math.isclose(ex._turn(np.array([1.0, 0, 0]), np.array([1.0, 1.0, 5.0]), Z),
+                        math.pi / 4)
+    assert ex._turn(np.array([1.0, 0, 0]), np.zeros(3), Z) == 0.0
+
+
+def test_probe_shift_moves_the_walk_across_the_cable_only():
+    st = _state([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.02, 0.0, 0.0]])
+    st.registration_tangent = np.array([1.0, 0.0, 0.0])
+    ex._shift_walk(st, np.array([0.003, -0.002, 0.001]))  # along, across, up
+    assert np.allclose(st.last_point, [0.02, -0.002, 0.0])
+    assert np.allclose(st.history[0], [0.0, -0.002, 0.0])
+    before = st.last_point.copy()
+    ex._shift_walk(st, np.array([0.0, 0.02, 0.0]))  # 20 mm: a bad probe, ignored
+    assert np.allclose(st.last_point, before)
+
+
+def test_rotation_schedule_base_is_the_direction_it_rotates_about():
+    R = geo.orientation_along(Z, np.array([0.0, 1.0, 0.0]))
+    s = geo.RotationSchedule(math.radians(15), math.radians(60))
+    s.reset(R)
+    s.next()
+    assert np.allclose(s.base, R)
+    s.base[0, 0] = 5.0  # a copy
+    assert np.allclose(s.base, R)
