@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
+import warnings
 
 import numpy as np
 from py_trees.common import Status
@@ -67,7 +68,8 @@ class ToPointCloud(_CableLeaf):
     depth is missing). ``default``: the skeleton is first traced into ordered
     chains through crossings (``trace_skeleton``) and each chain pixel's ray is
     intersected with the plane lifted by the cable diameter (the cable's top),
-    which is insensitive to depth noise. FAILURE "no 3-D points".
+    which is insensitive to depth noise -- and by up to one more diameter where
+    the pass lies over a cable (:func:`crossing_lift`). FAILURE "no 3-D points".
     """
 
     INPUT_PORTS: typing.ClassVar = {
@@ -90,9 +92,10 @@ class ToPointCloud(_CableLeaf):
             trace = skeleton_graph.trace_skeleton(c.skeleton, rpx)
             c.chains = []
             for chain in trace.chains:
+                offset = 2.0 * c.radius_m + crossing_lift(chain, f, plane, c.radius_m)
                 d = deprojection.deproject_pixels(chain, np.zeros((1, 1)), f.K, f.camera_pose,
                                                   plane, use_depth=False,
-                                                  plane_offset_m=2.0 * c.radius_m)
+                                                  plane_offset_m=offset)
                 q = d.points[np.isfinite(d.points).all(axis=1)]
                 if len(q) >= 2:
                     c.chains.append(q)
@@ -134,7 +137,10 @@ class ProjectOnPlane(_CableLeaf):
         if self.params.mode == "paper":
             c.proj_points = cloud.project_on_plane(c.down_points, plane)
         else:
-            chains = [cloud.project_on_plane(ch, plane, offset_m=c.radius_m) for ch in c.chains]
+            # on the axis: the radius below the top (a crossing's lift above 2 r kept)
+            chains = [cloud.project_on_plane(ch, plane, offset_m=c.radius_m + np.clip(
+                plane.signed_distance(ch) - 2.0 * c.radius_m, 0.0, 2.0 * c.radius_m))
+                for ch in c.chains]
             c.chains = [ch for ch in chains
                         if cloud.arc_length(ch)[-1] >= VISUAL.min_chain_length_m]
             c.proj_points = np.vstack(c.chains) if c.chains else np.zeros((0, 3))
@@ -289,6 +295,53 @@ class FitBSpline(_CableLeaf):
         c.spline = spline.fit_bspline(c.final_points)
         self.save("interpolated", c.spline.samples)
         return Status.SUCCESS
+
+
+def crossing_lift(chain_px: np.ndarray, frame: RGBDFrame, plane: Plane, radius_m: float,
+                  window: int = 7, min_run_radii: float = 5.0) -> np.ndarray:
+    """Extra height (m, one per chain pixel) where the cable passes over a cable.
+
+    The depth says how high each chain pixel's surface is above the plane
+    (median over ``window`` pixels along the chain); where it is more than
+    one radius above the chain's usual height over a stretch of at least
+    ``min_run_radii`` radii of arc, that pass lies on top of another and its
+    top is lifted by the measured excess (at most 2 r). A pass under a
+    crossing reads high only across the upper cable's width (shorter), and a
+    raised stretch at a chain end (a connector) is left alone. Zero where the
+    depth says nothing.
+    """
+    px = np.asarray(chain_px)
+    n = len(px)
+    lift = np.zeros(n)
+    if n < 2 * window or radius_m <= 0:
+        return lift
+    d = deprojection.deproject_pixels(px, frame.depth_m, frame.K, frame.camera_pose, plane)
+    h = plane.signed_distance(d.points)
+    h[d.from_plane | ~np.isfinite(h)] = np.nan
+    if np.isfinite(h).sum() < window:
+        return lift
+    win = np.lib.stride_tricks.sliding_window_view(np.pad(h, window // 2, mode="edge"), window)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
+        hf = np.nanmedian(win, axis=1)
+    base = float(np.nanmedian(h))
+    excess = np.nan_to_num(hf - base, nan=0.0)
+    high = excess > radius_m
+    top = deprojection.deproject_pixels(px, np.zeros((1, 1)), frame.K, frame.camera_pose,
+                                        plane, use_depth=False, plane_offset_m=2.0 * radius_m)
+    arc = cloud.arc_length(top.points)
+    i = 0
+    while i < n:
+        if not high[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and high[j]:
+            j += 1
+        if i > 0 and j < n and arc[j - 1] - arc[i] >= min_run_radii * radius_m:
+            lift[i:j] = np.clip(excess[i:j], 0.0, 2.0 * radius_m)
+        i = j
+    return lift
 
 
 def registration_groups(c: CableWork, half_length_m: float = 0.005
