@@ -425,6 +425,12 @@ class ClassifyContact(_StateLeaf):
             point = geo.tactile_point_to_world(st.contact_pose, c, st.plane.point, st.plane.normal)
             if self.params.uses("axis_height"):  # on the cable axis, like the visual points
                 point = point + task.cable.radius_m * st.plane.normal
+                raise_m = _raise(st)
+                if self.params.uses("crossing_step") and _in_gap(st, self.params) \
+                        and raise_m > _MIN_RAISE_M:
+                    # the pad stopped higher than on the seen cable: the cable lies raised
+                    # (over the other branch, near a crossing): its axis is as much higher
+                    point = point + raise_m * st.plane.normal
             st.new_points = [point]
         else:
             st.new_points = []
@@ -484,6 +490,7 @@ class AddTactilePoint(_StateLeaf):
                     (st.target_point.copy(), st.new_points[0], st.registration_tangent))
                 if self.params.uses("probe_shift"):
                     _shift_walk(st, st.new_points[0] - st.target_point)
+                st.ref_height = _height(st)  # (crossing_step) the pad's stop on the seen cable
             st.new_points = []
             self.feedback_message = f"registration probe: {st.decision}"
             return Status.SUCCESS
@@ -521,6 +528,8 @@ class AddTactilePoint(_StateLeaf):
                 geo.exploration_point(st.last_point, st.R_d, p.delta_y),
                 st.plane.point, z)
             p_new = ahead + st.task.cable.radius_m * z if p.uses("axis_height") else ahead
+            if p.uses("axis_height") and getattr(st, "on_raised", False):
+                p_new = p_new + max(_raise(st), 0.0) * z  # the walk is the upper branch
             st.task.cable.tactile_points.append(p_new)
             st.added.append(p_new)
             st.history.append(p_new)
@@ -533,6 +542,7 @@ class AddTactilePoint(_StateLeaf):
             return Status.FAILURE
         st.crossed = 0
         p_new = st.new_points[0]
+        st.on_raised = _raise(st) > _MIN_RAISE_M  # (crossing_step) felt over the other branch
         st.task.cable.tactile_points.append(p_new)
         st.added.append(p_new)
         try:
@@ -575,6 +585,23 @@ def _column_balance(tactile_map: np.ndarray | None) -> float:
 def _crossed(st: ExplorationState) -> int:
     """crossing_step: how many steps in a row the walk has stepped over a crossing."""
     return int(getattr(st, "crossed", 0))
+
+
+_MIN_RAISE_M = 0.003  # crossing_step: a pad stop this much higher than on the seen cable
+
+
+def _height(st: ExplorationState) -> float | None:
+    """Height of the pad's stop above the plane (None without a contact pose)."""
+    if st.contact_pose is None:
+        return None
+    return float((np.asarray(st.contact_pose)[:3, 3] - st.plane.point) @ st.plane.normal)
+
+
+def _raise(st: ExplorationState) -> float:
+    """crossing_step: how much higher the pad stopped than on the seen cable (its
+    registration probe); 0 without a probe or a contact."""
+    ref, h = getattr(st, "ref_height", None), _height(st)
+    return 0.0 if ref is None or h is None else h - ref
 
 
 def _felt(st: ExplorationState) -> bool:

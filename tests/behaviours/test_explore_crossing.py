@@ -72,3 +72,14 @@ def test_rotation_schedule_base_is_the_direction_it_rotates_about():
     assert np.allclose(s.base, R)
     s.base[0, 0] = 5.0  # a copy
     assert np.allclose(s.base, R)
+
+
+def test_raise_is_the_pad_stop_above_the_one_on_the_seen_cable():
+    st = _state([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    assert ex._height(st) is None and ex._raise(st) == 0.0  # no contact yet
+    st.contact_pose = np.eye(4)
+    st.contact_pose[2, 3] = 0.013
+    assert ex._raise(st) == 0.0  # no registration probe: nothing to compare with
+    st.ref_height = 0.008
+    assert math.isclose(ex._raise(st), 0.005)  # 5 mm higher: over the other branch
+    assert ex._raise(st) > ex._MIN_RAISE_M
