@@ -78,6 +78,14 @@ def summary_table(result: dict, record_dir: Path) -> Table:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.rerun is not None:  # a missing optional extra is bad input, before anything runs
+        from app.rerun_log import RerunUnavailable, import_rerun
+
+        try:
+            import_rerun()
+        except RerunUnavailable as err:
+            print(f"cabletouch: error: {err}", file=sys.stderr)
+            return 2
     opts = RunOptions(scene=args.scene, mode=args.mode, config=args.config, tree=args.tree,
                       out_dir=args.out, seed=args.seed, show_tree=args.show_tree,
                       rerun=args.rerun)

@@ -132,7 +132,6 @@ def run_reconstruction(opts: RunOptions,
     })
     wall_start = time.perf_counter()
     cell: Cell | None = None  # noqa: F821
-    rerun = None
     status = "failed"
     reason = ""
     result: dict | None = None
@@ -145,16 +144,12 @@ def run_reconstruction(opts: RunOptions,
         cell.connect()
         if cell_hook is not None:
             cell_hook(cell)
-        if opts.rerun is not None:
-            from app.rerun_log import RerunLogger
-
-            rerun = RerunLogger(opts.rerun)
         backends = Backends(
             camera=cell.camera,
             motion=cell.motion,
             tactile=cell.tactile,
             clock=cell.clock,
-            recorder=_RecorderAdapter(record, rerun, cell.clock),
+            recorder=_RecorderAdapter(record, cell.clock),
             params=exploration_params(cfg),
             segmenter=make_segmenter(cfg),
             ground_truth=cell.ground_truth,
@@ -172,8 +167,6 @@ def run_reconstruction(opts: RunOptions,
     finally:
         if cell is not None:
             cell.close()
-        if rerun is not None:
-            rerun.close()
     if result is None:
         result = {"status": status, "reason": reason, "scene": label,
                   "mode": cfg.parameters.mode, "cables": [], "metrics": None, "touches": 0,
@@ -185,6 +178,8 @@ def run_reconstruction(opts: RunOptions,
     record.finish(result)
     record.close()
     _write_report(out)
+    if opts.rerun is not None:
+        _write_rerun(out, opts.rerun)
     return RunOutcome(ok=status == "completed", reason=reason, record_dir=out, result=result)
 
 
@@ -193,6 +188,19 @@ def check_tree(name_or_path: str) -> None:
     from trees.builder import load_document, resolve_tree, validate
 
     validate(*load_document(resolve_tree(name_or_path)))
+
+
+def _write_rerun(out: Path, rrd: Path) -> None:
+    """Log the whole record (frames, clouds, touches, pad poses, splines) into a .rrd file."""
+    from app.rerun_log import RerunLogger, replay_record
+
+    logger = RerunLogger(rrd)
+    try:
+        replay_record(out, logger)
+    except Exception:
+        log.exception("could not write the Rerun file %s", rrd)
+    finally:
+        logger.close()
 
 
 def _write_report(out: Path) -> None:
@@ -238,11 +246,10 @@ def make_segmenter(cfg: CellConfig):
 
 
 class _RecorderAdapter:
-    """The leaves' ``Recorder`` over the run record (and Rerun when asked)."""
+    """The leaves' ``Recorder`` over the run record."""
 
-    def __init__(self, record: RunRecord, rerun: Any, clock: Any) -> None:
+    def __init__(self, record: RunRecord, clock: Any) -> None:
         self._r = record
-        self._rerun = rerun
         self._clock = clock
 
     def event(self, kind: str, **fields: Any) -> None:
@@ -251,8 +258,6 @@ class _RecorderAdapter:
 
     def touch(self, record: dict) -> None:
         self._r.touch(record)
-        if self._rerun is not None:
-            self._rerun.log_touch(self._clock.now(), record)
 
     def save_image(self, name: str, array: np.ndarray) -> None:
         a = np.asarray(array)
@@ -263,8 +268,6 @@ class _RecorderAdapter:
 
     def save_cloud(self, name: str, points: np.ndarray, colors: np.ndarray | None = None) -> None:
         self._r.save_cloud(name, points, colors)
-        if self._rerun is not None:
-            self._rerun.log_cloud(self._clock.now(), name, points)
 
     def save_json(self, name: str, obj: Any) -> None:
         self._r.save_json(name, obj)

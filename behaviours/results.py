@@ -33,6 +33,7 @@ def cable_result(c: CableWork) -> dict:
         _, nearest = cKDTree(c.merged_points).query(samples)
         touched = float(labels[nearest].mean())
     return {
+        "index": c.index,
         "points": np.asarray(c.final_points),
         "spline": {"knots": np.asarray(s.knots), "coefficients": np.asarray(s.coefficients),
                    "degree": int(s.degree)},

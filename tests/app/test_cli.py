@@ -65,3 +65,15 @@ def test_run_bad_tree_exits_2_naming_file_line_and_node(tmp_path, capsys):
     assert main(["run", "--tree", str(xml), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert f"{xml}:4" in err and "NoSuchLeaf" in err
+
+
+def test_run_rerun_without_the_viz_extra_exits_2(tmp_path, capsys):
+    import importlib.util
+
+    if importlib.util.find_spec("rerun") is not None:
+        import pytest
+
+        pytest.skip("rerun-sdk is installed here")
+    assert main(["run", "--rerun", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "r")]) == 2
+    assert "viz" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
