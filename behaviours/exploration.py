@@ -410,11 +410,13 @@ class ClassifyContact(_StateLeaf):
                 crossing = 4.0 * task.cable.radius_m + self.params.obstacle_margin_m
                 if h > limit and h <= crossing and self.params.uses("crossing_step") \
                         and _in_gap(st, self.params) and _felt(st):
-                    # as high as two cables: one lying over the other, a self-crossing
-                    st.decision = "crossing"
+                    # as high as two cables: one lying over the other, a self-crossing. A
+                    # walk already on the raised (upper) branch feels its own cable there
+                    upper = bool(getattr(st, "on_raised", False))
+                    st.decision = "cable" if upper else "crossing"
                     self.backends.recorder.event(
                         "crossing", cable=task.cable.index, endpoint=task.index,
-                        height_m=h, point=st.target_point.tolist())
+                        height_m=h, upper=upper, point=st.target_point.tolist())
                 elif h > limit:  # the pad stopped on something standing on the support
                     st.decision = "plane"
                     self.backends.recorder.event(
