@@ -160,9 +160,10 @@ def splice_walks(cable: CableWork, bridge: bool = False) -> np.ndarray | None:
     at crossings. Returns None when the graph is not one open chain through
     all segments (then re-sort instead).
 
-    ``bridge`` (``default``): at a gap nobody bridged, each side's visual end
-    is cut back to its registration probe's felt point (:func:`trim_gap_ends`)
-    before the spline bridges it.
+    ``bridge`` (``default``): each visual end facing a gap is trimmed
+    (:func:`trim_end`: cut back to its registration probe's felt point, or
+    its endpoint dropped where a walk crossed the gap) before the spline
+    bridges it.
     """
     o = cable.ordering
     if o is None or not o.segments:
@@ -194,16 +195,17 @@ def splice_walks(cable: CableWork, bridge: bool = False) -> np.ndarray | None:
         seen.add(s)
         seg = np.asarray(o.segments[s], dtype=float).reshape(-1, 3)
         seg = seg if e % 2 == 0 else seg[::-1]
-        if bridge and chain and e in gap_from:  # this segment starts across a bare gap
-            head = np.asarray(chain, dtype=float).reshape(-1, 3)
-            head, seg = trim_gap_ends(head, seg, felt.get(gap_from[e]), felt.get(e))
-            chain = list(head)
+        if bridge and s != starts[0] // 2:  # entered across a gap: its visual end trimmed
+            seg = trim_end(seg[::-1], felt.get(e), walked=e not in gap_from)[::-1]
         chain.extend(seg)
         out = e ^ 1
         if out not in link:
             chain.extend(tails.get(out, []))
             break
         e, pts = link[out]
+        if bridge:  # leaving across a gap: its visual end is trimmed
+            chain = list(trim_end(np.asarray(chain, dtype=float).reshape(-1, 3),
+                                  felt.get(out), walked=out not in gap_from))
         chain.extend(pts)
     if len(seen) != len(o.segments):
         return None
@@ -257,21 +259,21 @@ def _cut_at(chain: np.ndarray, point: np.ndarray, min_gap_m: float = 0.002,
     return np.vstack([kept, point[None]])
 
 
-def trim_gap_ends(head: np.ndarray, tail: np.ndarray, felt_a: np.ndarray | None,
-                  felt_b: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """The two sides of a hidden gap, ``head`` (ending at the gap) and ``tail``
-    (starting at it), each cut back to its registration probe's felt point.
+def trim_end(chain: np.ndarray, felt: np.ndarray | None, walked: bool = False
+             ) -> np.ndarray:
+    """``chain`` (ending at a visual endpoint that faces a gap) with its end trimmed.
 
     The visual chain bends where an occluder cuts the cable (the skeleton of
-    an obliquely cut end) and the gap's spline would follow that bend; the
-    probe, ``registration_back_m`` before the end, felt where the cable
-    really is (``felt_a``, ``felt_b``; None: that side unchanged). The spline
-    bridges the gap from there.
+    an obliquely cut end) and the spline would follow that bend. With the
+    felt point of the endpoint's registration probe (``registration_back_m``
+    before the end: where the cable really is) the chain is cut back to it;
+    else, when a walk felt its way across the gap from there (``walked``),
+    the endpoint itself is dropped (the walk's points take over); else the
+    chain is unchanged. Chains of 3 points or fewer are not shortened.
     """
-    head = np.asarray(head, dtype=float).reshape(-1, 3)
-    tail = np.asarray(tail, dtype=float).reshape(-1, 3)
-    if felt_a is not None and len(head) >= 2:
-        head = _cut_at(head, np.asarray(felt_a, dtype=float))
-    if felt_b is not None and len(tail) >= 2:
-        tail = _cut_at(tail[::-1], np.asarray(felt_b, dtype=float))[::-1]
-    return head, tail
+    chain = np.asarray(chain, dtype=float).reshape(-1, 3)
+    if len(chain) <= 3:
+        return chain
+    if felt is not None:
+        return _cut_at(chain, np.asarray(felt, dtype=float).reshape(3))
+    return chain[:-1] if walked else chain

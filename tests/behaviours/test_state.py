@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours.exploration import _repair
-from behaviours.state import CableWork, endpoint_tasks, splice_walks, trim_gap_ends
+from behaviours.state import CableWork, endpoint_tasks, splice_walks, trim_end
 from perception.ordering import ordering_from_segments
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -70,6 +70,19 @@ def test_splice_follows_the_walks_through_the_gap_and_extends_true_ends():
     assert np.isclose(np.max(x), 0.16)
 
 
+def test_splice_drops_the_visual_ends_a_walk_crossed():
+    c, o = two_segment_cable()
+    endpoint_tasks(c, o)
+    a, b = o.gaps[0].endpoints
+    felt = [np.array([x, 0.0, 0.0]) for x in (0.06, 0.07, 0.08)]
+    if o.endpoints[a][0] > o.endpoints[b][0]:
+        felt = felt[::-1]
+    c.walks = [(a, b, felt)]
+    chain = splice_walks(c, bridge=True)
+    assert len(chain) == len(splice_walks(c)) - 2  # both endpoints at the gap dropped
+    assert not np.any(np.isclose(chain[:, 0], 0.05)) and not np.any(np.isclose(chain[:, 0], 0.09))
+
+
 def test_splice_refuses_a_graph_that_is_not_one_chain():
     c, o = two_segment_cable()
     endpoint_tasks(c, o)
@@ -77,17 +90,17 @@ def test_splice_refuses_a_graph_that_is_not_one_chain():
     assert splice_walks(c) is None
 
 
-def test_each_side_of_a_gap_is_cut_back_to_its_felt_point():
-    head, tail = line(0.0, 0.05), line(0.09, 0.15)
+def test_a_visual_end_is_cut_back_to_its_felt_point_or_dropped_after_a_walk():
+    head = line(0.0, 0.05)
     head[-2:, 1] += 0.004  # the skeleton bends where the occluder cuts the cable
     felt = np.array([0.04, 0.0005, 0.0])
-    h, t = trim_gap_ends(head, tail, felt, None)
+    h = trim_end(head, felt)
     assert np.allclose(h[-1], felt) and np.all(np.abs(h[:, 1]) < 0.001)
-    assert np.allclose(t, tail)
-    h, t = trim_gap_ends(head, tail, None, np.array([0.1, 0.0, 0.0]))
-    assert np.allclose(h, head) and np.allclose(t[0], [0.1, 0.0, 0.0]) and len(t) == len(tail) - 2
+    assert np.allclose(trim_end(head, None), head)
+    assert np.allclose(trim_end(head, None, walked=True), head[:-1])
     far = np.array([0.04, 0.02, 0.0])  # a probe that felt something else: ignored
-    assert np.allclose(trim_gap_ends(head, tail, far, None)[0], head)
+    assert np.allclose(trim_end(head, far), head)
+    assert np.allclose(trim_end(head[:3], felt), head[:3])
 
 
 def test_splice_trims_a_bare_gap_to_the_registration_probes():
