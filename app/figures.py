@@ -52,6 +52,7 @@ DECISION_STYLE = {
     "cable": {"color": "tab:green", "marker": "o", "label": "cable contact"},
     "plane": {"color": "tab:orange", "marker": "x", "label": "plane contact"},
     "none": {"color": "0.5", "marker": ".", "label": "no contact"},
+    "crossing": {"color": "tab:red", "marker": "^", "label": "crossing (other branch)"},
 }
 CABLE_COLORS = ("tab:blue", "tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink")
 _CABLE_FILE = re.compile(r"cable(\d+)_")

@@ -77,7 +77,7 @@ def test_result_json_schema_and_record(runs):
     rec = load_record(outcome.record_dir)
     assert rec.complete and rec.manifest["scene"] == "cs1_occluded"
     assert len(rec.touches) == r["touches"]
-    assert {t["decision"] for t in rec.touches} <= {"cable", "plane", "none"}
+    assert {t["decision"] for t in rec.touches} <= {"cable", "plane", "none", "crossing"}
     assert rec.ticks and rec.ticks[0]["kind"] == "tree"
     for name in ("frames/rgb.png", "frames/depth.png", "masks/cables.png", "clouds/support.ply",
                  "ground_truth.json"):
