@@ -172,7 +172,7 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
         outcome = run_reconstruction(RunOptions(
             scene=job["scene"], mode=job["mode"],
             config=Path(job["config"]) if job.get("config") else None,
-            out_dir=Path(job["out_dir"]), seed=job.get("seed"), show_progress=False))
+            out_dir=Path(job["out_dir"]), seed=job.get("seed")))
     except Exception as err:
         row = empty_row(job)
         row["reason"] = f"{type(err).__name__}: {err}"

@@ -14,7 +14,7 @@ import logging
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,7 +38,6 @@ class RunOptions:
     tree: str = "reconstruct_cables"
     out_dir: Path | None = None
     seed: int | None = None
-    show_progress: bool = True
     show_tree: bool = False
     rerun: Path | None = None
 
@@ -61,7 +60,6 @@ class Progress:
     endpoint: str = ""
     touches: int = 0
     tree: py_trees.trees.BehaviourTree | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class _Interrupt:
@@ -102,7 +100,7 @@ def scene_label(scene: str) -> str:
 
 def run_reconstruction(opts: RunOptions,
                        on_progress: Callable[[Progress], None] | None = None,
-                       *, cell_hook: Callable[[Cell], None] | None = None) -> RunOutcome:  # noqa: F821
+                       *, cell_hook: Callable[[Cell], None] | None = None) -> RunOutcome:
     """Run the reconstruction task once and return how it ended.
 
     ``cell_hook`` is called with the connected cell before the tree is built
@@ -131,7 +129,7 @@ def run_reconstruction(opts: RunOptions,
         "config_digest": cfg.digest(),
     })
     wall_start = time.perf_counter()
-    cell: Cell | None = None  # noqa: F821
+    cell: Cell | None = None
     status = "failed"
     reason = ""
     result: dict | None = None
@@ -342,7 +340,7 @@ def _failure_reason(tree) -> str:
     return reason or f"{tree.root.name} failed"
 
 
-def _safe_stop(cell: Cell, cfg: CellConfig) -> None:  # noqa: F821
+def _safe_stop(cell: Cell, cfg: CellConfig) -> None:
     """Stop the arm; in simulation also lift the pad straight up by the safe height."""
     try:
         cell.arm.stop()

@@ -26,7 +26,7 @@ def runs(tmp_path_factory):
         if (scene, mode) not in cache:
             out = tmp_path_factory.mktemp(f"{scene}-{mode}")
             cache[scene, mode] = run_reconstruction(
-                RunOptions(scene=scene, mode=mode, out_dir=out / "run", show_progress=False))
+                RunOptions(scene=scene, mode=mode, out_dir=out / "run"))
         return cache[scene, mode]
 
     return get
