@@ -98,11 +98,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``bench`` sub-command alone (``python -m app.cli_bench --quick``)."""
-    parser = argparse.ArgumentParser(prog="cabletouch")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)
+    """``python -m app.cli_bench ...``: the same as ``cabletouch bench ...``."""
+    from app.cli import main as cabletouch
+
+    return cabletouch(["bench", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -140,10 +140,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="cabletouch")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    """``python -m app.cli_motion ...``: the same as ``cabletouch ...``."""
+    from app.cli import main as cabletouch
+
+    return cabletouch(argv)
 
 
 if __name__ == "__main__":

@@ -218,12 +218,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m app.cli_perceive ...`` (the same as ``cabletouch perceive ...``)."""
-    parser = argparse.ArgumentParser(prog="cabletouch")
-    sub = parser.add_subparsers(dest="command", required=True)
-    register(sub)
-    args = parser.parse_args(["perceive", *(argv if argv is not None else sys.argv[1:])])
-    return args.func(args)
+    """``python -m app.cli_perceive ...``: the same as ``cabletouch perceive ...``."""
+    from app.cli import main as cabletouch
+
+    return cabletouch(["perceive", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

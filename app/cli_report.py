@@ -59,11 +59,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``report`` sub-command alone (``python -m app.cli_report RUN``)."""
-    parser = argparse.ArgumentParser(prog="cabletouch")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["report", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)
+    """``python -m app.cli_report ...``: the same as ``cabletouch report ...``."""
+    from app.cli import main as cabletouch
+
+    return cabletouch(["report", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

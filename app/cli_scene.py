@@ -153,11 +153,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``scene`` subcommands on their own: ``python -m app.cli_scene render cs1_clear ...``."""
-    parser = argparse.ArgumentParser(prog="cabletouch")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["scene", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)
+    """``python -m app.cli_scene ...``: the same as ``cabletouch scene ...``."""
+    from app.cli import main as cabletouch
+
+    return cabletouch(["scene", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -223,11 +223,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m app.cli_tactile ...`` runs the sub-commands without the main CLI."""
-    parser = argparse.ArgumentParser(prog="cabletouch")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["tactile", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)
+    """``python -m app.cli_tactile ...``: the same as ``cabletouch tactile ...``."""
+    from app.cli import main as cabletouch
+
+    return cabletouch(["tactile", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":
