@@ -7,7 +7,10 @@ from 1 to 2 workers (target >= 1.8x), side by side in one run.
   pool's start included. ``--real`` adds a real simulated run (bare ``run_job`` against the
   same run through ``cabletouch sweep``; each takes tens of seconds on a loaded machine).
 * speed-up: N CPU-bound jobs (``--cpu-s`` of arithmetic each) on a local Ray started with 1
-  CPU, then with 2; the Ray start itself is timed apart.
+  CPU, then with 2; the Ray start itself is timed apart. The default job is 2 s of CPU: a
+  real simulated run is 10-60 s, and on a 2-core machine Ray's own processes (raylet, GCS,
+  the driver) cost about 0.1 s per task when both cores are busy, so very short jobs measure
+  that cost rather than the engine (idle 2-core machine: 0.5 s jobs 1.57x, 2 s jobs 2.04x).
 
 Usage: python bench/bench_sweep.py [--runs N] [--repeats R] [--real]
 Prints one JSON line with the medians, the ratio and the load average; exit 1 when a
@@ -29,7 +32,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 JOB_S = 0.2
-CPU_S = 0.5
+CPU_S = 2.0
 
 
 def sleep_job(job: dict[str, Any]) -> dict[str, Any]:
@@ -134,7 +137,7 @@ def real_overhead() -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=24, help="jobs per measurement")
+    ap.add_argument("--runs", type=int, default=12, help="jobs per measurement")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--job-s", type=float, default=JOB_S)
     ap.add_argument("--cpu-s", type=float, default=CPU_S)
