@@ -126,6 +126,13 @@ class Exploration(_Strict):
     crossing_min_raise_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.003
     arrival_cone_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 60.0
     join_exclude_d_min: Annotated[float, Field(gt=0.0, le=20.0)] = 3.0
+    # splice_order: a visual end facing a gap cut back to its registration probe
+    # (perception/splicing.py SpliceTolerances)
+    splice_probe_near_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.005
+    splice_probe_back_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.025
+    splice_min_gap_m: Annotated[float, Field(gt=0.0, le=0.02)] = 0.002
+    splice_window_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.03
+    splice_max_off_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.006
     disabled_ideas: list[str] = []
     enabled_ideas: list[str] = []
 

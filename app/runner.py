@@ -15,6 +15,7 @@ closes as ``failed`` with the error (exit 1).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import signal
@@ -32,6 +33,7 @@ from app.record.store import RunRecord, default_run_dir
 
 if TYPE_CHECKING:
     from app.cell import Cell
+    from behaviours.backends import ExplorationParams
 
 log = logging.getLogger(__name__)
 
@@ -310,50 +312,31 @@ def _write_report(out: Path) -> None:
         log.debug("report failed", exc_info=True)
 
 
-def exploration_params(cfg: CellConfig):
+def exploration_params(cfg: CellConfig) -> ExplorationParams:
+    """The leaves' :class:`~behaviours.backends.ExplorationParams`, mapped by name.
+
+    Every key of ``parameters`` and ``exploration`` fills the field of the same
+    name (a ``<name>_deg`` key the field ``<name>`` in radians, a list a tuple);
+    ``pad_pitch_m`` is ``tactile.pitch_m``. A key with no field, or a field no key
+    fills, is a bug here, never a silent default (``tests/app/test_exploration_params``).
+    """
     from behaviours.backends import ExplorationParams
 
-    p, e = cfg.parameters, cfg.exploration
-    return ExplorationParams(
-        mode=p.mode,
-        d_min=p.d_min,
-        d_m=p.d_m,
-        t_P=p.t_P,
-        t_H=p.t_H,
-        delta_y=p.delta_y,
-        delta_z=p.delta_z,
-        theta=p.theta,
-        safe_height_m=e.safe_height_m,
-        max_steps_per_endpoint=e.max_steps_per_endpoint,
-        rotation_cone=np.radians(e.rotation_cone_deg).item(),
-        touch_threshold_m=e.touch_threshold_m,
-        descent_speed_m_s=e.descent_speed_m_s,
-        max_descent_m=e.max_descent_m,
-        max_depth_below_plane_m=e.max_depth_below_plane_m,
-        touch_retries=e.touch_retries,
-        end_cone=np.radians(e.end_cone_deg).item(),
-        transit_height_m=e.transit_height_m,
-        hover_height_m=e.hover_height_m,
-        obstacle_margin_m=e.obstacle_margin_m,
-        pad_pitch_m=cfg.tactile.pitch_m,
-        press_depth_m=e.press_depth_m,
-        dwell_s=e.dwell_s,
-        settle_s=e.settle_s,
-        registration_back_m=e.registration_back_m,
-        disabled_ideas=tuple(e.disabled_ideas),
-        enabled_ideas=tuple(e.enabled_ideas),
-        registration_min_extra_m=e.registration_min_extra_m,
-        probe_max_shift_m=e.probe_max_shift_m,
-        target_cone=math.radians(e.target_cone_deg),
-        obstacle_height_radii=e.obstacle_height_radii,
-        crossing_height_radii=e.crossing_height_radii,
-        crossing_max_steps=e.crossing_max_steps,
-        crossing_max_turn=math.radians(e.crossing_max_turn_deg),
-        crossing_min_balance=e.crossing_min_balance,
-        crossing_min_raise_m=e.crossing_min_raise_m,
-        arrival_cone=math.radians(e.arrival_cone_deg),
-        join_exclude_d_min=e.join_exclude_d_min,
-    )
+    values: dict[str, Any] = {"pad_pitch_m": cfg.tactile.pitch_m}
+    for section in (cfg.parameters, cfg.exploration):
+        for key in type(section).model_fields:
+            value = getattr(section, key)
+            if key.endswith("_deg"):
+                key, value = key.removesuffix("_deg"), math.radians(value)
+            values[key] = tuple(value) if isinstance(value, list) else value
+    fields = {f.name for f in dataclasses.fields(ExplorationParams)}
+    if set(values) != fields:
+        raise RuntimeError(
+            "configuration keys and ExplorationParams fields differ: "
+            f"keys without a field {sorted(set(values) - fields)}, "
+            f"fields without a key {sorted(fields - set(values))}"
+        )
+    return ExplorationParams(**values)
 
 
 def make_segmenter(cfg: CellConfig):

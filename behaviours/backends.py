@@ -14,6 +14,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from perception.splicing import SpliceTolerances
 from robot.interfaces import Camera, Clock, MotionHandle, TactileFrame, TactileSensor
 
 MODES = ("paper", "default")
@@ -174,6 +175,12 @@ class ExplorationParams:
     crossing_min_raise_m: float = 0.003  # crossing_step: a stop this much higher = raised branch
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
+    # splice_order: a visual end facing a gap cut back to its registration probe (metres)
+    splice_probe_near_m: float = SpliceTolerances.probe_near_m  # the probe this near its segment
+    splice_probe_back_m: float = SpliceTolerances.probe_back_m  # and this much arc before the end
+    splice_min_gap_m: float = SpliceTolerances.min_gap_m  # seen points this near the felt dropped
+    splice_window_m: float = SpliceTolerances.window_m  # the cut searched over this last arc
+    splice_max_off_m: float = SpliceTolerances.max_off_m  # no cut when the felt point is farther
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -186,7 +193,8 @@ class ExplorationParams:
             "registration_back_m", "registration_min_extra_m", "probe_max_shift_m",
             "target_cone", "obstacle_height_radii", "crossing_height_radii",
             "crossing_max_turn", "crossing_min_balance", "crossing_min_raise_m",
-            "arrival_cone", "join_exclude_d_min",
+            "arrival_cone", "join_exclude_d_min", "splice_probe_near_m", "splice_probe_back_m",
+            "splice_min_gap_m", "splice_window_m", "splice_max_off_m",
         ):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -203,6 +211,17 @@ class ExplorationParams:
             raise ValueError("ExplorationParams.crossing_max_steps must be >= 0")
         if self.touch_retries < 0:
             raise ValueError("ExplorationParams.touch_retries must be >= 0")
+
+    @property
+    def splice_tolerances(self) -> SpliceTolerances:
+        """The ``splice_*_m`` tolerances, for :func:`perception.splicing.splice_walks`."""
+        return SpliceTolerances(
+            probe_near_m=self.splice_probe_near_m,
+            probe_back_m=self.splice_probe_back_m,
+            min_gap_m=self.splice_min_gap_m,
+            window_m=self.splice_window_m,
+            max_off_m=self.splice_max_off_m,
+        )
 
     def uses(self, idea: str) -> bool:
         """Whether the ``default`` mode's ``idea`` (one of :data:`IDEAS`) is on.

@@ -26,6 +26,7 @@ from py_trees.common import Access, Status
 from py_trees.ports import BehaviourWithPorts
 
 from behaviours.backends import Backends
+from behaviours.policy import ExplorationPolicy, policy_for
 from robot.errors import RobotError
 
 # Errors that end a leaf with FAILURE and a reason instead of crashing the tree: bad data
@@ -88,6 +89,11 @@ class Leaf(BehaviourWithPorts):
             self.cancel()
 
     # -- helpers ---------------------------------------------------------------
+    @property
+    def policy(self) -> ExplorationPolicy:
+        """The exploration policy of the run's mode (:func:`behaviours.policy.policy_for`)."""
+        return policy_for(self.params)
+
     def fail(self, reason: str, kind: str = "failure") -> Status:
         """End with FAILURE, ``reason`` in ``feedback_message`` and in the record."""
         self.feedback_message = reason

@@ -16,7 +16,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from behaviours.base import Leaf
-from behaviours.state import CableWork, endpoint_tasks, splice_walks
+from behaviours.state import CableWork, endpoint_tasks
 from behaviours.vision import VISUAL, visual_params
 from perception import cloud, ordering, pipeline, registration, skeleton, spline
 from perception.plane import Plane
@@ -183,9 +183,11 @@ class RegisterTouch(Leaf):
     of all cables (one on the seen cable just before each endpoint, see
     ``BeginExploration``; :func:`registration_groups`) estimate one in-plane
     offset (:func:`perception.registration.estimate_planar_offset`),
-    applied to all visual points, endpoints and segments. ``paper`` (or the
-    idea switched off): SUCCESS, nothing changed. Always SUCCESS; the estimate
-    is recorded as a ``touch_registration`` event.
+    applied to all visual points, endpoints and segments. A policy that does not
+    register touches (``paper``, or the idea switched off; its
+    :attr:`~behaviours.policy.ExplorationPolicy.registers_touches`): SUCCESS,
+    nothing changed. Always SUCCESS; the estimate is recorded as a
+    ``touch_registration`` event.
     """
 
     INPUT_PORTS: typing.ClassVar = {
@@ -196,7 +198,7 @@ class RegisterTouch(Leaf):
     STAGE = "register"
 
     def step(self) -> Status:
-        if not self.params.uses("touch_registration"):
+        if not self.policy.registers_touches:
             return Status.SUCCESS
         cables = [c for c in self.get_input("cables") if c.ordering is not None]
         groups = [g for c in cables for g in registration_groups(c)]
@@ -254,29 +256,28 @@ class SortMerged(_CableLeaf):
 
     The ordered points are the longest chain's segments in order (gaps
     bridged by the spline). ``default`` first splices the visual segments and
-    the explorations' walks (:func:`splice_walks`: the topology the touches
-    found) and re-sorts only when that is not one open chain. FAILURE when
-    nothing can be sorted.
+    the explorations' walks (the topology the touches found: the policy's
+    :meth:`~behaviours.policy.ExplorationPolicy.splice`) and re-sorts only when
+    that is not one open chain. FAILURE when nothing can be sorted.
     """
 
     INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
 
     def step(self) -> Status:
         c = self.cable
-        if self.params.uses("splice_order"):
-            spliced = splice_walks(c, bridge=self.params.mode == "default")
-            if spliced is not None and len(spliced) >= 2:
-                c.final_points = spliced
-                self.feedback_message = f"spliced {len(c.walks)} walks"
-                self.backends.recorder.save_json(
-                    f"endpoints/cable{c.index}_second.json",
-                    {
-                        "mode": "splice",
-                        "points": spliced.tolist(),
-                        "walks": [[j, k, len(p)] for j, k, p in c.walks],
-                    },
-                )
-                return Status.SUCCESS
+        spliced = self.policy.splice(c)
+        if spliced is not None and len(spliced) >= 2:
+            c.final_points = spliced
+            self.feedback_message = f"spliced {len(c.walks)} walks"
+            self.backends.recorder.save_json(
+                f"endpoints/cable{c.index}_second.json",
+                {
+                    "mode": "splice",
+                    "points": spliced.tolist(),
+                    "walks": [[j, k, len(p)] for j, k, p in c.walks],
+                },
+            )
+            return Status.SUCCESS
         o = ordering.detect_endpoints(
             c.merged_points,
             self.params.mode,

@@ -20,7 +20,6 @@ from py_trees.ports import PortInformation
 
 from behaviours.base import Leaf
 from behaviours.explore_base import StateLeaf
-from behaviours.policy import policy_for
 from behaviours.state import Decision, EndpointTask, ExplorationState, FailureKind
 from perception import exploration as geo
 from perception.plane import Plane
@@ -46,7 +45,7 @@ class BeginExploration(Leaf):
     def step(self) -> Status:
         task: EndpointTask = self.get_input("endpoint")
         plane: Plane = self.get_input("plane")
-        policy = policy_for(self.params)
+        policy = self.policy
         R_d = geo.orientation_from(plane.normal, task.previous_point, task.point)
         search = policy.search(task, R_d)
         point = geo.project_on_plane(task.point, plane.point, plane.normal)

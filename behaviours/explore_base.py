@@ -8,7 +8,6 @@ from py_trees.common import Status
 from py_trees.ports import NoDataAvailable, PortInformation
 
 from behaviours.base import EXPECTED, Leaf
-from behaviours.policy import ExplorationPolicy, policy_for
 from behaviours.state import ExplorationState, FailureKind
 from robot.interfaces import FaultKind, MotionHandle, MotionResult, MotionStatus
 
@@ -25,10 +24,6 @@ class StateLeaf(Leaf):
     @property
     def state(self) -> ExplorationState:
         return self.get_input("state")
-
-    @property
-    def policy(self) -> ExplorationPolicy:
-        return policy_for(self.params)
 
     def fail_as(self, kind: FailureKind, reason: str) -> Status:
         """FAILURE, remembering in the state what kind of failure it was."""

@@ -13,7 +13,10 @@ run (:func:`policy_for`, chosen by ``parameters.mode``) for
 * the next heading (:meth:`~ExplorationPolicy.next_heading`) and the crossings
   (:meth:`~ExplorationPolicy.suspects_crossing`, :meth:`~ExplorationPolicy.step_over`);
 * the stop test (:meth:`~ExplorationPolicy.stop_exclusions`,
-  :meth:`~ExplorationPolicy.joins_seen`).
+  :meth:`~ExplorationPolicy.joins_seen`);
+* after the explorations (``behaviours/cable.py``): whether the touches register
+  the visual points (:attr:`~ExplorationPolicy.registers_touches`) and the cable's
+  final order spliced from the walks (:meth:`~ExplorationPolicy.splice`).
 
 ``paper`` is the seed exactly; ``default`` is the project's method, each of its
 :data:`~behaviours.backends.IDEAS` an option that ``exploration.disabled_ideas``
@@ -31,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from behaviours.backends import IDEAS, ExplorationParams
-from behaviours.state import Decision, EndpointTask, ExplorationState
+from behaviours.state import CableWork, Decision, EndpointTask, ExplorationState, splice_walks
 from perception import exploration as geo
 from perception import tactile, walk
 from perception.plane import Plane
@@ -173,6 +176,17 @@ class ExplorationPolicy:
     def repairs_gaps(self) -> bool:
         """Whether a bridge to another endpoint than expected re-pairs the gaps."""
         return False
+
+    # -- after the explorations --------------------------------------------------------------
+    @property
+    def registers_touches(self) -> bool:
+        """Whether the registration probes shift the visual points (``RegisterTouch``)."""
+        return False
+
+    def splice(self, cable: CableWork) -> np.ndarray | None:
+        """The cable's points in order, spliced from its segments and walks; None: the
+        merged points are sorted again (the seed's second ``EndpointsDetection``)."""
+        return None
 
 
 register_policy("paper")(ExplorationPolicy)
@@ -375,6 +389,17 @@ class DefaultPolicy(ExplorationPolicy):
     @property
     def repairs_gaps(self):
         return self.uses("repair_gaps")
+
+    @property
+    def registers_touches(self):
+        return self.uses("touch_registration")
+
+    def splice(self, cable):
+        """The walks' topology, each visual end facing a gap cut back to its registration
+        probe (``exploration.splice_*_m``); None when that is not one open chain."""
+        if not self.uses("splice_order"):
+            return None
+        return splice_walks(cable, bridge=True, tolerances=self.params.splice_tolerances)
 
 
 __all__ = [

@@ -224,7 +224,14 @@ def endpoint_tasks(cable: CableWork, ordering: Ordering) -> list[EndpointTask]:
     return tasks
 
 
-def splice_walks(cable: CableWork, bridge: bool = False) -> np.ndarray | None:
+_SPLICE_DEFAULTS = splicing.SpliceTolerances()
+
+
+def splice_walks(
+    cable: CableWork,
+    bridge: bool = False,
+    tolerances: splicing.SpliceTolerances = _SPLICE_DEFAULTS,
+) -> np.ndarray | None:
     """``cable``'s points in order from its segments and walks (None: re-sort instead);
     see :func:`perception.splicing.splice_walks`."""
     return splicing.splice_walks(
@@ -234,4 +241,5 @@ def splice_walks(cable: CableWork, bridge: bool = False) -> np.ndarray | None:
         cable.partner,
         cable.registration_pairs,
         bridge=bridge,
+        tolerances=tolerances,
     )

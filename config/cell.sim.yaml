@@ -38,18 +38,12 @@ exploration:
   crossing_min_raise_m: 0.003      # crossing_step: a stop this much higher = the raised branch
   arrival_cone_deg: 60             # directed_stop: arriving into an endpoint = within this
   join_exclude_d_min: 3.0          # join_stop: the start's own segment within 3 d_min ignored
-  # the default policy's tuning (behaviours/policy.py), by idea
-  registration_min_extra_m: 0.005  # touch_registration: seen arc needed beyond the probe point
-  probe_max_shift_m: 0.008         # probe_shift: a larger across-cable offset is a bad probe
-  target_cone_deg: 60              # prediction: aim at the gap's other end only within this
-  obstacle_height_radii: 2.0       # height_check: a stop higher (cable radii + margin) = obstacle
-  crossing_height_radii: 4.0       # crossing_step: up to this high = cable over cable
-  crossing_max_steps: 3            # crossing_step: steps in a row over one crossing at most
-  crossing_max_turn_deg: 60        # crossing_step: a felt point turning more = the other branch
-  crossing_min_balance: 0.1        # crossing_step: column balance below this = a corner clip
-  crossing_min_raise_m: 0.003      # crossing_step: a stop this much higher = the raised branch
-  arrival_cone_deg: 60             # directed_stop: arriving into an endpoint = within this
-  join_exclude_d_min: 3.0          # join_stop: the start's own segment within 3 d_min ignored
+  # splice_order: a visual end facing a gap is cut back to its registration probe's felt point
+  splice_probe_near_m: 0.005       # the probe's seen point this near the end's own segment
+  splice_probe_back_m: 0.025       # and at most this much arc before the endpoint
+  splice_min_gap_m: 0.002          # kept seen points this near the felt point are dropped
+  splice_window_m: 0.03            # the cut is searched over this last arc of the end only
+  splice_max_off_m: 0.006          # no cut when the felt point is farther than this from it
 
 camera:
   backend: sim

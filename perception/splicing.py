@@ -8,12 +8,15 @@ endpoint, through felt points, to another endpoint or a true end). Pure numpy:
 * :func:`splice_walks` -- walk the graph from an end: one ordered chain through
   every segment (the topology the touches established), or None.
 * :func:`felt_at_endpoints`, :func:`trim_end`, :func:`cut_at` -- a visual end
-  facing a gap cut back to where a registration probe felt the cable.
+  facing a gap cut back to where a registration probe felt the cable, within the
+  :class:`SpliceTolerances` (the ``exploration.splice_*_m`` configuration keys).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -24,7 +27,39 @@ Walk = tuple[int, int | None, Sequence[np.ndarray]]
 RegistrationPair = tuple[np.ndarray, np.ndarray, np.ndarray]
 """(seen point, felt point, unit tangent) of one registration probe."""
 
-__all__ = ["cut_at", "felt_at_endpoints", "repair_partners", "splice_walks", "trim_end"]
+__all__ = [
+    "SpliceTolerances", "cut_at", "felt_at_endpoints", "repair_partners", "splice_walks",
+    "trim_end",
+]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SpliceTolerances:
+    """How far a visual end facing a gap may be cut back to its registration probe (metres).
+
+    ``probe_near_m``, ``probe_back_m``: a probe belongs to the endpoint whose own
+    segment passes within ``probe_near_m`` of the probe's seen point no more than
+    ``probe_back_m`` of arc before that endpoint (:func:`felt_at_endpoints`).
+    ``min_gap_m``, ``window_m``, ``max_off_m``: the end is cut at its point nearest the
+    felt point, searched over the last ``window_m`` of arc only, and only when that
+    point is within ``max_off_m``; kept points closer than ``min_gap_m`` to the felt
+    point are dropped (:func:`cut_at`). Each is finite, > 0 and at most 1 m.
+    """
+
+    probe_near_m: float = 0.005
+    probe_back_m: float = 0.025
+    min_gap_m: float = 0.002
+    window_m: float = 0.03
+    max_off_m: float = 0.006
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            ok = isinstance(v, int | float) and not isinstance(v, bool)
+            if not (ok and math.isfinite(v) and 0.0 < v <= 1.0):
+                raise ValueError(
+                    f"SpliceTolerances.{f.name} must be finite, in (0, 1] m, got {v!r}"
+                )
 
 
 def repair_partners(partner: dict[int, int], j: int, k: int) -> None:
@@ -65,6 +100,7 @@ def splice_walks(
     partner: Mapping[int, int],
     registration_pairs: Sequence[RegistrationPair] = (),
     bridge: bool = False,
+    tolerances: SpliceTolerances = SpliceTolerances(),
 ) -> np.ndarray | None:
     """The cable's points in order, spliced from its visual segments and tactile walks.
 
@@ -76,7 +112,8 @@ def splice_walks(
     chain through all segments (then re-sort instead).
 
     ``bridge``: each visual end facing a gap is trimmed (:func:`trim_end`, with
-    the ``registration_pairs`` felt before it) before the spline bridges it.
+    the ``registration_pairs`` felt before it, within ``tolerances``) before the
+    spline bridges it.
     """
     if ordering is None or not ordering.segments:
         return None
@@ -85,7 +122,7 @@ def splice_walks(
     starts = [e for e in range(2 * len(segments)) if e not in link]
     if len(starts) != 2:
         return None
-    felt = felt_at_endpoints(segments, registration_pairs) if bridge else {}
+    felt = felt_at_endpoints(segments, registration_pairs, tolerances) if bridge else {}
     chain: list[np.ndarray] = list(tails.get(starts[0], []))[::-1]
     e, seen = starts[0], set()
     while True:
@@ -96,7 +133,7 @@ def splice_walks(
         seg = np.asarray(segments[s], dtype=float).reshape(-1, 3)
         seg = seg if e % 2 == 0 else seg[::-1]
         if bridge and s != starts[0] // 2:  # entered across a gap: its visual end trimmed
-            seg = trim_end(seg[::-1], felt.get(e), walked=e not in gap_from)[::-1]
+            seg = trim_end(seg[::-1], felt.get(e), e not in gap_from, tolerances)[::-1]
         chain.extend(seg)
         out = e ^ 1
         if out not in link:
@@ -109,6 +146,7 @@ def splice_walks(
                     np.asarray(chain, dtype=float).reshape(-1, 3),
                     felt.get(out),
                     walked=out not in gap_from,
+                    tolerances=tolerances,
                 )
             )
         chain.extend(pts)
@@ -120,15 +158,16 @@ def splice_walks(
 def felt_at_endpoints(
     segments: Sequence[np.ndarray],
     registration_pairs: Sequence[RegistrationPair],
-    near_m: float = 0.005,
-    back_m: float = 0.025,
+    tolerances: SpliceTolerances = SpliceTolerances(),
 ) -> dict[int, np.ndarray]:
     """Endpoint -> the felt point of the registration probe made just before it.
 
-    A probe belongs to the endpoint whose own segment passes within ``near_m``
-    of the probe's seen point no more than ``back_m`` of arc before that
-    endpoint (the nearest such endpoint along the arc).
+    A probe belongs to the endpoint whose own segment passes within
+    ``tolerances.probe_near_m`` of the probe's seen point no more than
+    ``tolerances.probe_back_m`` of arc before that endpoint (the nearest such
+    endpoint along the arc).
     """
+    near_m, back_m = tolerances.probe_near_m, tolerances.probe_back_m
     out: dict[int, np.ndarray] = {}
     for visual, felt, _tangent in registration_pairs:
         v, best = np.asarray(visual, dtype=float), None
@@ -148,16 +187,16 @@ def felt_at_endpoints(
 def cut_at(
     chain: np.ndarray,
     point: np.ndarray,
-    min_gap_m: float = 0.002,
-    window_m: float = 0.03,
-    max_off_m: float = 0.006,
+    tolerances: SpliceTolerances = SpliceTolerances(),
 ) -> np.ndarray:
     """``chain`` (ending at its endpoint) cut after its point nearest ``point``, which
-    replaces the dropped end (kept points closer than ``min_gap_m`` to it dropped too).
+    replaces the dropped end (kept points closer than ``tolerances.min_gap_m`` to it
+    dropped too).
 
-    Only the last ``window_m`` of arc is searched (not an earlier pass of the
-    cable); unchanged when ``point`` is farther than ``max_off_m`` from it.
+    Only the last ``tolerances.window_m`` of arc is searched (not an earlier pass of
+    the cable); unchanged when ``point`` is farther than ``tolerances.max_off_m`` from it.
     """
+    min_gap_m, window_m, max_off_m = tolerances.min_gap_m, tolerances.window_m, tolerances.max_off_m
     back = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(chain[::-1], axis=0), axis=1))][::-1]
     d = np.linalg.norm(chain - point, axis=1)
     d[back > window_m] = np.inf
@@ -171,13 +210,18 @@ def cut_at(
     return np.vstack([kept, point[None]])
 
 
-def trim_end(chain: np.ndarray, felt: np.ndarray | None, walked: bool = False) -> np.ndarray:
+def trim_end(
+    chain: np.ndarray,
+    felt: np.ndarray | None,
+    walked: bool = False,
+    tolerances: SpliceTolerances = SpliceTolerances(),
+) -> np.ndarray:
     """``chain`` (ending at a visual endpoint that faces a gap) with its end trimmed.
 
     The visual chain bends where an occluder cuts the cable (the skeleton of
     an obliquely cut end) and the spline would follow that bend. With the
     felt point of the endpoint's registration probe (where the cable really
-    is) the chain is cut back to it (:func:`cut_at`); else, when a walk felt
+    is) the chain is cut back to it (:func:`cut_at`, within ``tolerances``); else, when a walk felt
     its way across the gap from there (``walked``), the endpoint itself is
     dropped (the walk's points take over); else the chain is unchanged.
     Chains of 3 points or fewer are not shortened.
@@ -186,5 +230,5 @@ def trim_end(chain: np.ndarray, felt: np.ndarray | None, walked: bool = False) -
     if len(chain) <= 3:
         return chain
     if felt is not None:
-        return cut_at(chain, np.asarray(felt, dtype=float).reshape(3))
+        return cut_at(chain, np.asarray(felt, dtype=float).reshape(3), tolerances)
     return chain[:-1] if walked else chain

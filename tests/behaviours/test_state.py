@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from behaviours.backends import ExplorationParams
+from behaviours.policy import policy_for
 from behaviours.state import CableWork, endpoint_tasks, splice_walks
 from perception.ordering import ordering_from_segments
-from perception.splicing import repair_partners, trim_end
+from perception.splicing import SpliceTolerances, felt_at_endpoints, repair_partners, trim_end
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -117,6 +120,66 @@ def test_splice_trims_a_bare_gap_to_the_registration_probes():
     x = trimmed[:, 0]
     assert np.all(np.diff(x) > 0) or np.all(np.diff(x) < 0)
     assert np.isclose(np.max(np.abs(trimmed[:, 1])), 0.0003)
+
+
+def _gap_cable_with_probes(across_m=0.0003):
+    """The two-segment cable, a bare gap, one registration probe 12 mm before each end."""
+    c, o = two_segment_cable()
+    endpoint_tasks(c, o)
+    a, b = o.gaps[0].endpoints
+    xa, xb = sorted([o.endpoints[a][0], o.endpoints[b][0]])
+    c.registration_pairs = [
+        (np.array([xa - 0.012, 0, 0]), np.array([xa - 0.012, across_m, 0]), np.array([1.0, 0, 0])),
+        (np.array([xb + 0.012, 0, 0]), np.array([xb + 0.012, across_m, 0]), np.array([-1.0, 0, 0])),
+    ]
+    return c, o
+
+
+def test_the_tolerances_decide_where_a_visual_end_is_cut():
+    head = line(0.0, 0.05)  # 11 points 5 mm apart
+    head[-2:, 1] += 0.004  # the bend where the occluder cuts the cable
+    felt = np.array([0.04, 0.0005, 0.0])  # 0.5 mm from the seen point at x = 40 mm
+    cut = trim_end(head, felt)
+    assert len(cut) == 9 and np.allclose(cut[-1], felt)  # x = 0 .. 35 mm, then the felt point
+    assert np.allclose(trim_end(head, felt, tolerances=SpliceTolerances(max_off_m=0.0004)), head)
+    # only the last 5 mm of arc searched: the bent points are 6.1 mm off, farther than 6 mm
+    assert np.allclose(trim_end(head, felt, tolerances=SpliceTolerances(window_m=0.005)), head)
+    wider = trim_end(head, felt, tolerances=SpliceTolerances(min_gap_m=0.006))
+    assert len(wider) == 8 and np.isclose(wider[-2, 0], 0.03)  # x = 35 mm is 5.02 mm away
+
+
+def test_a_probe_belongs_to_an_endpoint_only_within_the_tolerances():
+    c, o = _gap_cable_with_probes()
+    a, b = o.gaps[0].endpoints
+    assert set(felt_at_endpoints(o.segments, c.registration_pairs)) == {a, b}
+    assert (
+        felt_at_endpoints(o.segments, c.registration_pairs, SpliceTolerances(probe_back_m=0.01))
+        == {}
+    )
+    off = [(v + [0, 0.003, 0], f, t) for v, f, t in c.registration_pairs]  # seen 3 mm across
+    assert set(felt_at_endpoints(o.segments, off)) == {a, b}
+    assert felt_at_endpoints(o.segments, off, SpliceTolerances(probe_near_m=0.002)) == {}
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.001, 1.5, float("nan"), float("inf"), True, "5 mm"])
+def test_splice_tolerances_refuse_what_is_not_a_length(bad):
+    with pytest.raises(ValueError, match="SpliceTolerances.window_m must be finite"):
+        SpliceTolerances(window_m=bad)
+
+
+def test_the_policy_splices_with_the_configured_tolerances_and_paper_resorts():
+    c, _ = _gap_cable_with_probes()
+    plain = splice_walks(c)
+    assert len(policy_for(ExplorationParams()).splice(c)) == len(plain) - 4  # both ends cut
+    # the felt points are 2.0 mm from the nearest seen point: within 1 mm nothing is cut
+    loose = policy_for(ExplorationParams(splice_max_off_m=0.001)).splice(c)
+    assert np.allclose(loose, plain)
+    assert policy_for(ExplorationParams(mode="paper")).splice(c) is None
+    assert policy_for(ExplorationParams(disabled_ideas=("splice_order",))).splice(c) is None
+    assert policy_for(ExplorationParams()).registers_touches
+    assert not policy_for(ExplorationParams(mode="paper")).registers_touches
+    off = ExplorationParams(disabled_ideas=("touch_registration",))
+    assert not policy_for(off).registers_touches
 
 
 def test_ideas_switch_on_and_off():
