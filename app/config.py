@@ -24,6 +24,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from robot.yaml_file import read_yaml
+
 CONFIG_DIR = Path(__file__).resolve().parent / "defaults"
 DEFAULT_CONFIG = CONFIG_DIR / "cell.sim.yaml"
 
@@ -538,27 +540,6 @@ def merge_config_data(base: dict[str, Any], overlay: dict[str, Any]) -> dict[str
         else:
             out[key] = value
     return out
-
-
-def read_yaml(path: Path, error: type[Exception]) -> Any:
-    """The YAML document of a text file; ``error`` naming the file when it is not one."""
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise error(f"{path}: cannot read: {err.strerror}") from None
-    if b"\0" in raw:
-        raise error(f"{path}: a binary file, not YAML text")
-    try:
-        return yaml.safe_load(raw.decode("utf-8"))
-    except UnicodeDecodeError as err:
-        raise error(f"{path}: not UTF-8 text (byte {err.start})") from None
-    except yaml.YAMLError as err:
-        first = str(err).splitlines()[0] if str(err) else type(err).__name__
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise error(f"{path}: not valid YAML{where}: {first}") from None
-    except RecursionError:
-        raise error(f"{path}: YAML nested too deeply") from None
 
 
 def dump_config(cfg: CellConfig) -> str:

@@ -29,8 +29,6 @@ arm:
   byte_order: big             # the FS100 swaps bytes relative to the DX100
   reply_timeout_s: 1.0
   start_traj_timeout_s: 10.0  # START_TRAJ_MODE answers once servo power is on (seconds)
-  reply_timeout_s: 1.0
-  start_traj_timeout_s: 10.0  # START_TRAJ_MODE answers once servo power is on (seconds)
   acceleration_limit: 3.0
   jerk_limit: 30.0
   control_period_s: 0.001

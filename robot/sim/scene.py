@@ -68,6 +68,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from robot.yaml_file import read_yaml
+
 SCENES_DIR = Path(__file__).with_name("scenes")
 
 # The door's ranges: every float finite (``allow_inf_nan=False`` below), positions within
@@ -368,28 +370,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
         raise SceneError(
             f"no scene named or at {text!r} (built-in scenes: {', '.join(list_scenes())})"
         )
-    return scene_from_dict(_read_yaml(path), str(path))
-
-
-def _read_yaml(path: Path) -> object:
-    """The YAML document of a scene file; :class:`SceneError` naming it when it is not one."""
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise SceneError(f"{path}: cannot read: {err.strerror}") from None
-    if b"\0" in raw:
-        raise SceneError(f"{path}: a binary file, not a YAML scene")
-    try:
-        return yaml.safe_load(raw.decode("utf-8"))
-    except UnicodeDecodeError as err:
-        raise SceneError(f"{path}: not UTF-8 text (byte {err.start})") from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        first = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise SceneError(f"{path}: not valid YAML{where}: {first}") from None
-    except RecursionError:
-        raise SceneError(f"{path}: YAML nested too deeply") from None
+    return scene_from_dict(read_yaml(path, SceneError, "a YAML scene"), str(path))
 
 
 def scene_to_yaml(scene: Scene) -> str:
