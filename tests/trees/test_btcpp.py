@@ -2,7 +2,15 @@
 
 ``behaviortreepy`` (BT.CPP 4 compiled, with pybind11) registers nodes only
 as simple actions, conditions and decorators, without ports and without a
-way to register a custom control node. So, for each shipped file:
+way to register a custom control node. Checked on 0.1.4, the newest on PyPI,
+and its source (``src/behavior_tree_wrapper.cpp``): the factory binds only
+``register_simple_action`` / ``_condition`` / ``_decorator`` /
+``_stateful_action`` and the tree registrations, not ``registerNodeType``,
+``registerBuilder`` nor ``registerFromPlugin``; ``ControlNode`` is bound with
+no constructor and no trampoline (a Python subclass raises "No constructor
+defined!"); and a ``<Control ID="Scoped"/>`` in the file's ``TreeNodesModel``
+does not make a builder (BT.CPP answers "Node not recognized: Scoped"; the
+model only describes nodes to Groot2). So, for each shipped file:
 
 * its embedded ``<TreeNodesModel>`` is read and every Action / Condition /
   Decorator of it registered under its ID;
@@ -124,4 +132,22 @@ def test_behaviortree_cpp_rejects_py_trees_retry(tmp_path):
     factory.register_simple_action("Touch", _status)
     factory.register_behavior_tree_from_text(bad)
     with pytest.raises(RuntimeError, match="can not be converted to int"):
+        factory.create_tree("T")
+
+
+def test_the_bindings_still_cannot_build_a_custom_control_node():
+    """Why ``Scoped`` stands as ``Sequence`` above; when a release can build it, this fails
+    and the stand-in goes."""
+    xml = (
+        '<root BTCPP_format="4" main_tree_to_execute="T"><BehaviorTree ID="T">'
+        "<Scoped><Touch/><Touch/></Scoped></BehaviorTree>"
+        '<TreeNodesModel><Control ID="Scoped"/><Action ID="Touch"/></TreeNodesModel></root>'
+    )
+    factory = btcpp.BehaviorTreeFactory()
+    factory.register_simple_action("Touch", _status)
+    assert not any("control" in name for name in dir(factory))  # no register_*_control
+    with pytest.raises(TypeError, match="No constructor defined"):
+        type("Scoped", (btcpp.ControlNode,), {})()
+    with pytest.raises(RuntimeError, match="Node not recognized: Scoped"):
+        factory.register_behavior_tree_from_text(xml)
         factory.create_tree("T")
