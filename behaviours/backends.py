@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -185,17 +185,7 @@ class ExplorationParams:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"ExplorationParams.mode must be one of {MODES}, got {self.mode!r}")
-        for name in (
-            "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
-            "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
-            "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s", "settle_s",
-            "hover_height_m", "transit_height_m", "obstacle_margin_m", "pad_pitch_m",
-            "registration_back_m", "registration_min_extra_m", "probe_max_shift_m",
-            "target_cone", "obstacle_height_radii", "crossing_height_radii",
-            "crossing_max_turn", "crossing_min_balance", "crossing_min_raise_m",
-            "arrival_cone", "join_exclude_d_min", "splice_probe_near_m", "splice_probe_back_m",
-            "splice_min_gap_m", "splice_window_m", "splice_max_off_m",
-        ):  # fmt: skip
+        for name in (f.name for f in fields(self) if f.type in ("float", float)):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ExplorationParams.{name} must be finite and > 0, got {value}")

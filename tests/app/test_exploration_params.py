@@ -86,3 +86,14 @@ def test_a_bad_splicing_tolerance_is_refused_naming_its_key(key, value, fragment
     with pytest.raises(ConfigError, match=f"exploration.{key}") as err:
         validate_config({"exploration": {key: value}})
     assert fragment in str(err.value) and "\n" not in str(err.value).strip()
+
+
+FLOAT_FIELDS = [f.name for f in dataclasses.fields(ExplorationParams) if f.type in ("float", float)]
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.001, float("nan"), float("inf"), "1"])
+def test_every_length_and_angle_of_the_params_refuses_what_is_not_finite_and_positive(bad):
+    assert len(FLOAT_FIELDS) == 37  # the seed's 7 and the tuning: none escapes the check
+    for name in FLOAT_FIELDS:
+        with pytest.raises(ValueError, match=f"ExplorationParams.{name} must be finite and > 0"):
+            ExplorationParams(**{name: bad})
