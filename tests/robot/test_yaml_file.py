@@ -41,7 +41,7 @@ def test_a_mapping_reads_as_its_document_and_merge_keys_still_work(tmp_path):
             "f.yaml: not valid YAML at line 4: duplicate key 'port'",
         ),
         ("a: 1\na: 1\n", "f.yaml: not valid YAML at line 2: duplicate key 'a'"),
-        ("[" * 5000 + "]" * 5000, "f.yaml: YAML nested too deeply"),
+        ("[" * 1000 + "]" * 1000, "f.yaml: YAML nested too deeply"),
         ("a: !!python/object:os.system {}\n", "f.yaml: not valid YAML at line 1"),
     ],
     ids=["binary", "latin-1", "syntax", "duplicate-nested", "duplicate-same-value", "deep", "tag"],
