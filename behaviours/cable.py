@@ -181,7 +181,7 @@ class RegisterTouch(Leaf):
     Runs once, after every exploration and before the merges. The camera's
     calibration error is the same for every cable, so the registration probes
     of all cables (one on the seen cable just before each endpoint, see
-    ``BeginExploration``; :func:`registration_groups`) estimate one in-plane
+    ``BeginExploration``; :func:`perception.registration.probe_groups`) estimate one in-plane
     offset (:func:`perception.registration.estimate_planar_offset`),
     applied to all visual points, endpoints and segments. A policy that does not
     register touches (``paper``, or the idea switched off; its
@@ -201,18 +201,12 @@ class RegisterTouch(Leaf):
         if not self.policy.registers_touches:
             return Status.SUCCESS
         cables = [c for c in self.get_input("cables") if c.ordering is not None]
-        groups = [g for c in cables for g in registration_groups(c)]
-        fit = registration.estimate_planar_offset(
-            groups, self.get_input("plane").normal, extend_m=0.0, min_points=2, min_points_2d=2
-        )
+        groups = [g for c in cables for g in registration.probe_groups(c.registration_pairs)]
         z = self.get_input("plane").normal
-        across = [
-            float(
-                np.cross(z, (piece[1] - piece[0]) / np.linalg.norm(piece[1] - piece[0]))
-                @ (felt[0] - piece.mean(axis=0))
-            )
-            for piece, felt in groups
-        ]
+        fit = registration.estimate_planar_offset(
+            groups, z, extend_m=0.0, min_points=2, min_points_2d=2
+        )
+        across = registration.across_offsets(groups, z)
         self.backends.recorder.event(
             "touch_registration",
             offset=fit.offset.tolist(),
@@ -301,27 +295,6 @@ class FitBSpline(_CableLeaf):
         c.spline = spline.fit_bspline(c.final_points)
         self.save("interpolated", c.spline.samples)
         return Status.SUCCESS
-
-
-def registration_groups(
-    c: CableWork, half_length_m: float = 0.005
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """One (visual curve piece, felt point) group per registration probe of the cable.
-
-    Each probe touched the seen cable just before an endpoint; the piece is
-    the visual curve there (a straight ±``half_length_m`` along its tangent),
-    so only the felt point's offset *across* the cable counts.
-    """
-    groups = []
-    for visual, felt, tangent in c.registration_pairs:
-        v, t = np.asarray(visual, dtype=float), np.asarray(tangent, dtype=float)
-        groups.append(
-            (
-                np.vstack([v - half_length_m * t, v + half_length_m * t]),
-                np.asarray(felt, dtype=float).reshape(1, 3),
-            )
-        )
-    return groups
 
 
 def _cloud(c: CableWork, stage: str) -> pipeline.StageCloud:

@@ -19,10 +19,14 @@ merges the clouds as they are.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+ProbeGroup = tuple[np.ndarray, np.ndarray]
+"""(visual curve piece (2, 3), felt point (1, 3)) of one registration probe."""
 
 
 @dataclass(frozen=True)
@@ -208,3 +212,33 @@ def estimate_planar_offset(
     if rms_after > min_gain * rms_before:
         return PlanarOffset(np.zeros(3), used, 0, rms_before, rms_before)
     return PlanarOffset(offset, used, rank, rms_before, rms_after)
+
+
+def probe_groups(
+    registration_pairs: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    half_length_m: float = 0.005,
+) -> list[ProbeGroup]:
+    """One (visual curve piece, felt point) group per registration probe.
+
+    Each probe touched the seen cable just before an endpoint (``registration_pairs``:
+    seen point, felt point, unit tangent there); the piece is the visual curve there,
+    a straight ±``half_length_m`` along the tangent, so only the felt point's offset
+    *across* the cable counts in :func:`estimate_planar_offset`.
+    """
+    groups = []
+    for visual, felt, tangent in registration_pairs:
+        v, t = np.asarray(visual, dtype=float), np.asarray(tangent, dtype=float)
+        piece = np.vstack([v - half_length_m * t, v + half_length_m * t])
+        groups.append((piece, np.asarray(felt, dtype=float).reshape(1, 3)))
+    return groups
+
+
+def across_offsets(groups: Sequence[ProbeGroup], normal: np.ndarray) -> list[float]:
+    """Each group's felt point's signed offset across its visual piece (m; positive
+    to the left of the piece's direction seen from ``normal``)."""
+    z = np.asarray(normal, dtype=float)
+    out = []
+    for piece, felt in groups:
+        d = (piece[1] - piece[0]) / np.linalg.norm(piece[1] - piece[0])
+        out.append(float(np.cross(z, d) @ (felt[0] - piece.mean(axis=0))))
+    return out

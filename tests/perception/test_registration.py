@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.registration import estimate_planar_offset
+from perception.registration import across_offsets, estimate_planar_offset, probe_groups
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -84,3 +84,16 @@ def test_points_match_only_their_own_segment():
     ]
     fit = estimate_planar_offset(groups, Z)
     assert np.linalg.norm(fit.offset - shift) < 0.0004
+
+
+def test_a_probe_is_a_short_piece_of_the_seen_curve_and_its_felt_point_across_it():
+    pairs = [
+        (np.array([0.4, 0.0, 0.1]), np.array([0.401, 0.0015, 0.1]), np.array([1.0, 0.0, 0.0])),
+        (np.array([0.5, 0.1, 0.1]), np.array([0.5, 0.1, 0.1]), np.array([0.0, -1.0, 0.0])),
+    ]
+    groups = probe_groups(pairs, half_length_m=0.005)
+    assert np.allclose(groups[0][0], [[0.395, 0.0, 0.1], [0.405, 0.0, 0.1]])
+    assert groups[0][1].shape == (1, 3)
+    # 1.5 mm to the left of +x seen from +z; along the piece (1 mm) does not count
+    assert across_offsets(groups, Z) == pytest.approx([0.0015, 0.0], abs=1e-12)
+    assert across_offsets(groups, -Z) == pytest.approx([-0.0015, 0.0], abs=1e-12)
