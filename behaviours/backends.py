@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from perception.splicing import SpliceTolerances
 from robot.interfaces import Camera, Clock, MotionHandle, TactileFrame, TactileSensor
 
 MODES = ("paper", "default")
@@ -174,20 +175,17 @@ class ExplorationParams:
     crossing_min_raise_m: float = 0.003  # crossing_step: a stop this much higher = raised branch
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
+    # splice_order: a visual end facing a gap cut back to its registration probe (metres)
+    splice_probe_near_m: float = SpliceTolerances.probe_near_m  # the probe this near its segment
+    splice_probe_back_m: float = SpliceTolerances.probe_back_m  # and this much arc before the end
+    splice_min_gap_m: float = SpliceTolerances.min_gap_m  # seen points this near the felt dropped
+    splice_window_m: float = SpliceTolerances.window_m  # the cut searched over this last arc
+    splice_max_off_m: float = SpliceTolerances.max_off_m  # no cut when the felt point is farther
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"ExplorationParams.mode must be one of {MODES}, got {self.mode!r}")
-        for name in (
-            "d_min", "d_m", "t_P", "t_H", "delta_y", "delta_z", "theta", "safe_height_m",
-            "rotation_cone", "end_cone", "touch_threshold_m", "descent_speed_m_s",
-            "max_descent_m", "max_depth_below_plane_m", "press_depth_m", "dwell_s", "settle_s",
-            "hover_height_m", "transit_height_m", "obstacle_margin_m", "pad_pitch_m",
-            "registration_back_m", "registration_min_extra_m", "probe_max_shift_m",
-            "target_cone", "obstacle_height_radii", "crossing_height_radii",
-            "crossing_max_turn", "crossing_min_balance", "crossing_min_raise_m",
-            "arrival_cone", "join_exclude_d_min",
-        ):  # fmt: skip
+        for name in (f.name for f in fields(self) if f.type in ("float", float)):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ExplorationParams.{name} must be finite and > 0, got {value}")
@@ -203,6 +201,17 @@ class ExplorationParams:
             raise ValueError("ExplorationParams.crossing_max_steps must be >= 0")
         if self.touch_retries < 0:
             raise ValueError("ExplorationParams.touch_retries must be >= 0")
+
+    @property
+    def splice_tolerances(self) -> SpliceTolerances:
+        """The ``splice_*_m`` tolerances, for :func:`perception.splicing.splice_walks`."""
+        return SpliceTolerances(
+            probe_near_m=self.splice_probe_near_m,
+            probe_back_m=self.splice_probe_back_m,
+            min_gap_m=self.splice_min_gap_m,
+            window_m=self.splice_window_m,
+            max_off_m=self.splice_max_off_m,
+        )
 
     def uses(self, idea: str) -> bool:
         """Whether the ``default`` mode's ``idea`` (one of :data:`IDEAS`) is on.

@@ -16,7 +16,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from behaviours.base import Leaf
-from behaviours.state import CableWork, endpoint_tasks, splice_walks
+from behaviours.state import CableWork, endpoint_tasks
 from behaviours.vision import VISUAL, visual_params
 from perception import cloud, ordering, pipeline, registration, skeleton, spline
 from perception.plane import Plane
@@ -181,11 +181,13 @@ class RegisterTouch(Leaf):
     Runs once, after every exploration and before the merges. The camera's
     calibration error is the same for every cable, so the registration probes
     of all cables (one on the seen cable just before each endpoint, see
-    ``BeginExploration``; :func:`registration_groups`) estimate one in-plane
+    ``BeginExploration``; :func:`perception.registration.probe_groups`) estimate one in-plane
     offset (:func:`perception.registration.estimate_planar_offset`),
-    applied to all visual points, endpoints and segments. ``paper`` (or the
-    idea switched off): SUCCESS, nothing changed. Always SUCCESS; the estimate
-    is recorded as a ``touch_registration`` event.
+    applied to all visual points, endpoints and segments. A policy that does not
+    register touches (``paper``, or the idea switched off; its
+    :attr:`~behaviours.policy.ExplorationPolicy.registers_touches`): SUCCESS,
+    nothing changed. Always SUCCESS; the estimate is recorded as a
+    ``touch_registration`` event.
     """
 
     INPUT_PORTS: typing.ClassVar = {
@@ -196,21 +198,15 @@ class RegisterTouch(Leaf):
     STAGE = "register"
 
     def step(self) -> Status:
-        if not self.params.uses("touch_registration"):
+        if not self.policy.registers_touches:
             return Status.SUCCESS
         cables = [c for c in self.get_input("cables") if c.ordering is not None]
-        groups = [g for c in cables for g in registration_groups(c)]
-        fit = registration.estimate_planar_offset(
-            groups, self.get_input("plane").normal, extend_m=0.0, min_points=2, min_points_2d=2
-        )
+        groups = [g for c in cables for g in registration.probe_groups(c.registration_pairs)]
         z = self.get_input("plane").normal
-        across = [
-            float(
-                np.cross(z, (piece[1] - piece[0]) / np.linalg.norm(piece[1] - piece[0]))
-                @ (felt[0] - piece.mean(axis=0))
-            )
-            for piece, felt in groups
-        ]
+        fit = registration.estimate_planar_offset(
+            groups, z, extend_m=0.0, min_points=2, min_points_2d=2
+        )
+        across = registration.across_offsets(groups, z)
         self.backends.recorder.event(
             "touch_registration",
             offset=fit.offset.tolist(),
@@ -254,29 +250,28 @@ class SortMerged(_CableLeaf):
 
     The ordered points are the longest chain's segments in order (gaps
     bridged by the spline). ``default`` first splices the visual segments and
-    the explorations' walks (:func:`splice_walks`: the topology the touches
-    found) and re-sorts only when that is not one open chain. FAILURE when
-    nothing can be sorted.
+    the explorations' walks (the topology the touches found: the policy's
+    :meth:`~behaviours.policy.ExplorationPolicy.splice`) and re-sorts only when
+    that is not one open chain. FAILURE when nothing can be sorted.
     """
 
     INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
 
     def step(self) -> Status:
         c = self.cable
-        if self.params.uses("splice_order"):
-            spliced = splice_walks(c, bridge=self.params.mode == "default")
-            if spliced is not None and len(spliced) >= 2:
-                c.final_points = spliced
-                self.feedback_message = f"spliced {len(c.walks)} walks"
-                self.backends.recorder.save_json(
-                    f"endpoints/cable{c.index}_second.json",
-                    {
-                        "mode": "splice",
-                        "points": spliced.tolist(),
-                        "walks": [[j, k, len(p)] for j, k, p in c.walks],
-                    },
-                )
-                return Status.SUCCESS
+        spliced = self.policy.splice(c)
+        if spliced is not None and len(spliced) >= 2:
+            c.final_points = spliced
+            self.feedback_message = f"spliced {len(c.walks)} walks"
+            self.backends.recorder.save_json(
+                f"endpoints/cable{c.index}_second.json",
+                {
+                    "mode": "splice",
+                    "points": spliced.tolist(),
+                    "walks": [[j, k, len(p)] for j, k, p in c.walks],
+                },
+            )
+            return Status.SUCCESS
         o = ordering.detect_endpoints(
             c.merged_points,
             self.params.mode,
@@ -300,27 +295,6 @@ class FitBSpline(_CableLeaf):
         c.spline = spline.fit_bspline(c.final_points)
         self.save("interpolated", c.spline.samples)
         return Status.SUCCESS
-
-
-def registration_groups(
-    c: CableWork, half_length_m: float = 0.005
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """One (visual curve piece, felt point) group per registration probe of the cable.
-
-    Each probe touched the seen cable just before an endpoint; the piece is
-    the visual curve there (a straight ±``half_length_m`` along its tangent),
-    so only the felt point's offset *across* the cable counts.
-    """
-    groups = []
-    for visual, felt, tangent in c.registration_pairs:
-        v, t = np.asarray(visual, dtype=float), np.asarray(tangent, dtype=float)
-        groups.append(
-            (
-                np.vstack([v - half_length_m * t, v + half_length_m * t]),
-                np.asarray(felt, dtype=float).reshape(1, 3),
-            )
-        )
-    return groups
 
 
 def _cloud(c: CableWork, stage: str) -> pipeline.StageCloud:
