@@ -118,8 +118,9 @@ def scenes_3d(out: dict[str, np.ndarray], scenes: list[str]) -> None:
                 out[f"{key}/cable{i}/endpoints"] = c.endpoints
 
 
-def compare(new: dict[str, np.ndarray], path: Path) -> int:
-    old = dict(np.load(path, allow_pickle=False))
+def compare(new: dict[str, np.ndarray], path: Path, parts: set[str]) -> int:
+    old = {k: v for k, v in np.load(path, allow_pickle=False).items() if k.split("/")[0] in parts}
+    old = {k: v for k, v in old.items() if k.split("/")[0] != "3d" or k.split("/")[1] in parts}
     bad = 0
     for k in sorted(set(old) | set(new)):
         if k not in new or k not in old:
@@ -158,7 +159,8 @@ def main() -> int:
         np.savez_compressed(args.save, **out)
         print(f"{len(out)} arrays stored in {args.save}")
         return 0
-    return compare(out, args.compare)
+    parts = {"3d", *args.scenes} | (set() if args.no_photos else {"2d"})
+    return compare(out, args.compare, parts)
 
 
 if __name__ == "__main__":

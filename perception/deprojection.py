@@ -68,13 +68,13 @@ def depth_to_camera_points(
 
     Returns ``(points (N, 3), pixels_uv (N, 2) int)``.
     """
-    valid = valid_depth(depth_m)
+    grid = np.asarray(depth_m)[::step, ::step]  # the sampled pixels only: no full-image pass
+    valid = valid_depth(grid)
     if mask is not None:
-        valid &= mask
-    sub = np.zeros_like(valid)
-    sub[::step, ::step] = valid[::step, ::step]
-    v, u = np.nonzero(sub)
-    z = np.asarray(depth_m, dtype=np.float64)[v, u]
+        valid &= np.asarray(mask)[::step, ::step]
+    v, u = np.nonzero(valid)
+    z = grid[v, u].astype(np.float64)
+    v, u = v * step, u * step
     rays = pixel_rays(np.column_stack([u, v]), K)
     return rays * z[:, None], np.column_stack([u, v])
 

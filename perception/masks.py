@@ -55,10 +55,13 @@ def binarize(mask: np.ndarray, name: str = "mask") -> np.ndarray:
 def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
     """Drop 8-connected components smaller than ``min_area_px`` pixels."""
     m = mask.astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    keep = np.zeros(n, dtype=bool)
-    keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area_px
-    return keep[labels]
+    # the labels alone and a bincount: OpenCV's WithStats costs ~8 times more
+    n, labels = cv2.connectedComponents(m, connectivity=8)
+    keep = np.bincount(labels.ravel(), minlength=n) >= min_area_px
+    keep[0] = False
+    if keep[1:].all():
+        return m > 0
+    return np.take(keep, labels)
 
 
 def blur_mask(mask: np.ndarray, kernel_px: int = 5) -> np.ndarray:

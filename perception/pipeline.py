@@ -280,9 +280,9 @@ def cable_radius_m(
     """Cable radius: half the median height of the skeleton (the cable's top) above
     the plane; from the mask width and the plane distance when depth is missing."""
     if depth_m is not None:
-        sk = skel & valid_depth(depth_m)
-        if sk.sum() >= 10:
-            pix = skeleton_pixels(sk)
+        pix = skeleton_pixels(skel)
+        pix = pix[valid_depth(np.asarray(depth_m)[pix[:, 1], pix[:, 0]])]  # at the skeleton only
+        if pix.shape[0] >= 10:
             pts = deproject_pixels(pix, depth_m, K, camera_pose, plane).points
             h = plane.signed_distance(pts)
             r = 0.5 * float(np.median(h))

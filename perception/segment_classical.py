@@ -177,9 +177,9 @@ class ClassicalSegmenter:
     def _hysteresis(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
         n, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
         seeded = np.zeros(n, dtype=bool)
-        seeded[np.unique(labels[strong])] = True
+        seeded[labels[strong]] = True
         seeded[0] = False
-        return seeded[labels]
+        return np.take(seeded, labels)
 
     def _grabcut(self, rgb: np.ndarray, strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
         if not strong.any():

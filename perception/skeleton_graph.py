@@ -144,8 +144,19 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
     centroid of each."""
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
     region = cv2.dilate(junction.astype(np.uint8), disk)
-    n, labels, _, cents = cv2.connectedComponentsWithStats(region, connectivity=8)
-    return labels, cents[1:, ::-1].reshape(-1, 2)
+    n, labels = cv2.connectedComponents(region, connectivity=8)
+    # centroids by bincount over the few region pixels (what OpenCV's WithStats computes,
+    # sums of integer coordinates over the area, at a fraction of its cost)
+    rows, cols = np.nonzero(region)
+    lab = labels[rows, cols]
+    area = np.bincount(lab, minlength=n)[1:]
+    cents = np.column_stack(
+        [
+            np.bincount(lab, rows, minlength=n)[1:] / area,
+            np.bincount(lab, cols, minlength=n)[1:] / area,
+        ]
+    )
+    return labels, cents.reshape(-1, 2)
 
 
 def _other_label(labels: np.ndarray, path: np.ndarray, label: int) -> int:
