@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.pixels import nonzero_rc
 from perception.plane import Plane
 
 
@@ -72,7 +73,7 @@ def depth_to_camera_points(
     valid = valid_depth(grid)
     if mask is not None:
         valid &= np.asarray(mask)[::step, ::step]
-    v, u = np.nonzero(valid)
+    v, u = nonzero_rc(valid)
     z = grid[v, u].astype(np.float64)
     v, u = v * step, u * step
     rays = pixel_rays(np.column_stack([u, v]), K)

@@ -57,7 +57,7 @@ def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
     m = mask.astype(np.uint8)
     # the labels alone and a bincount: OpenCV's WithStats costs ~8 times more
     n, labels = cv2.connectedComponents(m, connectivity=8)
-    keep = np.bincount(labels.ravel(), minlength=n) >= min_area_px
+    keep = np.bincount(labels[m > 0], minlength=n) >= min_area_px  # the pixels of components
     keep[0] = False
     if keep[1:].all():
         return m > 0

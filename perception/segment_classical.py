@@ -29,6 +29,7 @@ from perception.deprojection import (
     valid_depth,
 )
 from perception.masks import remove_small_contours
+from perception.pixels import nonzero_rc
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
@@ -253,7 +254,7 @@ class ClassicalSegmenter:
             lab_roi = lab[y0:y1, x0:x1].astype(np.float32)
             colour = lab_roi[comp].mean(axis=0)
             de = np.sqrt(np.sum(((lab_roi[band] - colour) * wl) ** 2, axis=1))
-            rr, cc = np.nonzero(band)
+            rr, cc = nonzero_rc(band)
             sel = (de < sliver_delta_e) | no_depth[y0:y1, x0:x1][rr, cc]
             roi[rr[sel], cc[sel]] = False
         return out

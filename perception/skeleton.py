@@ -6,6 +6,8 @@ import cv2
 import numpy as np
 from skimage.morphology import skeletonize as _sk_skeletonize
 
+from perception.pixels import nonzero_rc
+
 
 def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
     """(row0, col0, row1, col1) inclusive of a bool mask's pixels, None when empty
@@ -34,21 +36,22 @@ def skeletonize(mask: np.ndarray) -> np.ndarray:
 
 def skeleton_pixels(skel: np.ndarray) -> np.ndarray:
     """The skeleton's pixels as (N, 2) ``(u, v)`` = (column, row), row-major order."""
-    v, u = np.nonzero(skel)
+    v, u = nonzero_rc(skel)
     return np.column_stack([u, v])
 
 
 def radius_px(mask: np.ndarray, skel: np.ndarray) -> float:
     """Median half-width (px) of the mask along its skeleton (distance transform)."""
-    rows, cols = np.nonzero(skel)
-    if rows.size == 0:
+    box = bounding_box(np.asarray(skel, dtype=bool))
+    if box is None:
         return 0.0
-    r0, c0 = max(0, rows.min() - 2), max(0, cols.min() - 2)
-    r1, c1 = rows.max() + 3, cols.max() + 3
+    r0, c0 = max(0, box[0] - 2), max(0, box[1] - 2)
+    r1, c1 = box[2] + 3, box[3] + 3
     # on the skeleton's bounding box (+ a margin of the mask around it)
     m = np.asarray(mask, dtype=bool)
     pad = 64
     R0, C0 = max(0, r0 - pad), max(0, c0 - pad)
     sub = m[R0 : r1 + pad, C0 : c1 + pad].astype(np.uint8)
-    dist = cv2.distanceTransform(np.pad(sub, 1), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    sub = cv2.copyMakeBorder(sub, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)  # background around
+    dist = cv2.distanceTransform(sub, cv2.DIST_L2, 5)[1:-1, 1:-1]
     return float(np.median(dist[skel[R0 : r1 + pad, C0 : c1 + pad]]))

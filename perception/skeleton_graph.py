@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from perception.pixels import nonzero_rc
 from perception.skeleton import bounding_box
 
 
@@ -147,7 +148,7 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
     n, labels = cv2.connectedComponents(region, connectivity=8)
     # centroids by bincount over the few region pixels (what OpenCV's WithStats computes,
     # sums of integer coordinates over the area, at a fraction of its cost)
-    rows, cols = np.nonzero(region)
+    rows, cols = nonzero_rc(region)
     lab = labels[rows, cols]
     area = np.bincount(lab, minlength=n)[1:]
     cents = np.column_stack(
