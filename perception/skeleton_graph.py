@@ -46,12 +46,38 @@ class _Branch:
     alive: bool = True
 
 
-_K8 = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.float32)
-_K8U = _K8.astype(np.uint8)
+def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The number of set 8-neighbours (outside the image: none) of the pixels (rows,
+    cols) of a bool or 0/1 mask: eight gathers at those pixels, not a filter over the
+    whole image (what a 3 x 3 ring filter gives there)."""
+    pad = cv2.copyMakeBorder(
+        np.ascontiguousarray(mask, dtype=np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0
+    )
+    w = pad.shape[1]
+    flat = pad.ravel()
+    at = (np.asarray(rows, dtype=np.intp) + 1) * w + np.asarray(cols, dtype=np.intp) + 1
+    count = np.zeros(at.shape, np.uint8)
+    for off in (-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1):
+        count += flat[at + off]
+    return count
 
 
-def _neighbour_count(skel: np.ndarray) -> np.ndarray:
-    return cv2.filter2D(skel.astype(np.float32), -1, _K8, borderType=cv2.BORDER_CONSTANT)
+def _dilate_pixels(
+    shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, kernel: np.ndarray
+) -> np.ndarray:
+    """``cv2.dilate`` of the image holding only pixels (rows, cols) by ``kernel``
+    (anchor at its centre), stamped at those pixels instead of swept over the image."""
+    kr, kc = np.nonzero(kernel)
+    dr, dc = (kernel.shape[0] // 2) - kr, (kernel.shape[1] // 2) - kc  # reflected, as dilate
+    out = np.zeros(shape, np.uint8)
+    if rows.size * kr.size > out.size // 4:  # many pixels: the sweep is cheaper
+        out[rows, cols] = 1
+        return cv2.dilate(out, kernel)
+    r = (rows[:, None] + dr[None, :]).ravel()
+    c = (cols[:, None] + dc[None, :]).ravel()
+    ok = (r >= 0) & (r < shape[0]) & (c >= 0) & (c < shape[1])
+    out[r[ok], c[ok]] = 1
+    return out
 
 
 def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
@@ -65,14 +91,20 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
     if not m.any():
         return []
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    nb = cv2.filter2D(m, -1, _K8U, borderType=cv2.BORDER_CONSTANT)
+    walked = (
+        np.concatenate([c[:, 0, ::-1] for c in contours]) if contours else np.zeros((0, 2), int)
+    )
+    nb_all = _neighbour_counts(m, walked[:, 0], walked[:, 1])  # at the contours' pixels only
+    start = 0
     paths = []
     for c in contours:
         rc = c[:, 0, ::-1]  # (K, 2) row, col
+        nb = nb_all[start : start + rc.shape[0]]
+        start += rc.shape[0]
         if rc.shape[0] <= 2:
             paths.append(rc[:1] if rc.shape[0] == 1 or (rc[0] == rc[-1]).all() else rc)
             continue
-        ends = np.flatnonzero(nb[rc[:, 0], rc[:, 1]] <= 1)
+        ends = np.flatnonzero(nb <= 1)
         if ends.size == 0:  # a closed loop
             paths.append(rc)
             continue
@@ -144,7 +176,7 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
     one label per 8-connected piece (0 outside, 1..n), and the (n, 2) (row, col)
     centroid of each."""
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
-    region = cv2.dilate(junction.astype(np.uint8), disk)
+    region = _dilate_pixels(junction.shape, *nonzero_rc(junction), disk)
     n, labels = cv2.connectedComponents(region, connectivity=8)
     # centroids by bincount over the few region pixels (what OpenCV's WithStats computes,
     # sums of integer coordinates over the area, at a fraction of its cost)
@@ -439,8 +471,10 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     """Cut the junctions out of the skeleton and attach the ends of each remaining
     branch to the crossing region they touch (5 x 5 around); returns the graph and the
     regions' centroids."""
-    nb = _neighbour_count(skel)
-    junction = skel & (nb >= 3)
+    rows, cols = nonzero_rc(skel)
+    fork = _neighbour_counts(skel, rows, cols) >= 3
+    junction = np.zeros(skel.shape, bool)
+    junction[rows[fork], cols[fork]] = True
     cut_radius = int(np.ceil(r)) + 1
     region_labels, region_centroids = _junction_regions(junction, cut_radius)
     branch_mask = skel & ~(region_labels > 0)

@@ -1,0 +1,70 @@
+"""The vectorised pixel helpers give exactly what the whole-image operations they
+replace give (the speed work of issue 11 keeps outputs bit-identical)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from perception.masks import remove_small_components
+from perception.pixels import nonzero_rc
+from perception.skeleton_graph import _dilate_pixels, _neighbour_counts
+
+SHAPES = [(1, 1), (1, 9), (9, 1), (7, 5), (64, 48), (120, 200)]
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("density", [0.0, 0.02, 0.3, 1.0])
+def test_nonzero_rc_is_np_nonzero(shape, density):
+    rng = np.random.default_rng(hash((shape, density)) % 2**32)
+    a = rng.random(shape) < density
+    for img in (a, a[::2, 1::3], a.astype(np.uint8) * 7):
+        r, c = nonzero_rc(img)
+        want = np.nonzero(img)
+        assert r.dtype == want[0].dtype and np.array_equal(r, want[0])
+        assert np.array_equal(c, want[1])
+
+
+def test_nonzero_rc_refuses_other_than_2d():
+    with pytest.raises(ValueError, match="2-D"):
+        nonzero_rc(np.zeros(5, bool))
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_neighbour_counts_are_the_ring_filter_at_those_pixels(shape):
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    m = rng.random(shape) < 0.4
+    ring = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]], np.float32)
+    full = cv2.filter2D(m.astype(np.float32), -1, ring, borderType=cv2.BORDER_CONSTANT)
+    rows, cols = np.nonzero(np.ones(shape, bool))  # every pixel, the borders included
+    got = _neighbour_counts(m, rows, cols)
+    assert np.array_equal(got.reshape(shape), full.astype(np.uint8))
+
+
+@pytest.mark.parametrize("radius", [1, 3, 6])
+@pytest.mark.parametrize("density", [0.0005, 0.01, 0.2])
+def test_dilate_pixels_is_cv2_dilate(radius, density):
+    rng = np.random.default_rng(radius * 100 + int(1e4 * density))
+    shape = (90, 130)
+    src = rng.random(shape) < density
+    src[0, 0] = src[-1, -1] = src[0, -1] = True  # corners: the stamp is clipped
+    for kernel in (
+        cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1,) * 2),
+        np.triu(np.ones((2 * radius + 1,) * 2, np.uint8)),  # not symmetric: reflected
+    ):
+        want = cv2.dilate(src.astype(np.uint8), kernel)
+        got = _dilate_pixels(shape, *np.nonzero(src), kernel)
+        assert got.dtype == np.uint8 and np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("min_area", [1, 5, 40])
+def test_remove_small_components_drops_exactly_the_small_ones(min_area):
+    rng = np.random.default_rng(min_area)
+    m = cv2.dilate((rng.random((80, 120)) < 0.01).astype(np.uint8), np.ones((3, 3), np.uint8))
+    m[10:20, 10:60] = 1  # one large piece
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    want = np.isin(labels, 1 + np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area))
+    got = remove_small_components(m > 0, min_area)
+    assert got.dtype == bool and np.array_equal(got, want)
+    assert 0 < got.sum() <= m.sum()
