@@ -61,7 +61,7 @@ def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
     keep[0] = False
     if keep[1:].all():
         return m > 0
-    return np.take(keep, labels)
+    return np.take(keep, np.asarray(labels, dtype=np.int32))
 
 
 def blur_mask(mask: np.ndarray, kernel_px: int = 5) -> np.ndarray:

@@ -180,7 +180,7 @@ class ClassicalSegmenter:
         seeded = np.zeros(n, dtype=bool)
         seeded[labels[strong]] = True
         seeded[0] = False
-        return np.take(seeded, labels)
+        return np.take(seeded, np.asarray(labels, dtype=np.int32))
 
     def _grabcut(self, rgb: np.ndarray, strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
         if not strong.any():

@@ -51,7 +51,8 @@ def radius_px(mask: np.ndarray, skel: np.ndarray) -> float:
     m = np.asarray(mask, dtype=bool)
     pad = 64
     R0, C0 = max(0, r0 - pad), max(0, c0 - pad)
-    sub = m[R0 : r1 + pad, C0 : c1 + pad].astype(np.uint8)
-    sub = cv2.copyMakeBorder(sub, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)  # background around
+    sub = cv2.copyMakeBorder(  # background around the window
+        m[R0 : r1 + pad, C0 : c1 + pad].astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0
+    )
     dist = cv2.distanceTransform(sub, cv2.DIST_L2, 5)[1:-1, 1:-1]
     return float(np.median(dist[skel[R0 : r1 + pad, C0 : c1 + pad]]))
