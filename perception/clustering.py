@@ -149,8 +149,9 @@ def _spread_labels(label: np.ndarray, mask: np.ndarray) -> np.ndarray:
     _, idx = cv2.distanceTransformWithLabels(zero, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
     src = np.flatnonzero(label.ravel() > 0)  # labelled pixels, in raster order = label ids
     lut = np.concatenate([[0], label.ravel()[src]])
-    out = lut[np.clip(idx, 0, src.size)]
-    return np.where(mask, out, 0)
+    out = np.zeros(label.shape, lut.dtype)
+    out[mask] = lut[np.clip(idx[mask], 0, src.size)]  # at the mask's pixels only
+    return out
 
 
 def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3) -> Clusters:

@@ -68,7 +68,7 @@ class ClassicalSegmenter:
         valid = valid_depth(depth)
         if not valid.any():
             raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
-        depth_f = cv2.medianBlur(np.where(valid, depth, 0).astype(np.float32), 5)
+        depth_f = cv2.medianBlur(np.where(valid, depth, 0).astype(np.float32, copy=False), 5)
         valid_f = valid & (depth_f > 0)
 
         pts, _ = depth_to_camera_points(depth_f, K, valid_f, self.cloud_step_px)
@@ -82,7 +82,7 @@ class ClassicalSegmenter:
         sigma = 1.4826 * float(np.median(np.abs(h_sub[inl_sub]))) if inl_sub.any() else 0.0
         h_thr = max(self.min_height_m, 3.0 * sigma)
 
-        lab = cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2LAB)
+        lab = cv2.cvtColor(np.asarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2LAB)
         plane_px = valid_f & (np.abs(height) < min(h_thr, self.ransac_threshold_m))
         stat_sub = plane_px[::4, ::4]
         lab_sub = lab[::4, ::4]
@@ -238,9 +238,9 @@ class ClassicalSegmenter:
                 continue
             x0, y0 = max(0, 4 * x - margin), max(0, 4 * y - margin)
             x1, y1 = min(W, 4 * (x + bw) + margin), min(H, 4 * (y + bh) + margin)
-            sub = (labels == k).astype(np.float32)
-            comp = cv2.resize(sub, (W, H), interpolation=cv2.INTER_LINEAR)[y0:y1, x0:x1] > 0.25
-            is_wide = bool(wide[labels == k].any())
+            comp = _upsampled_window(labels, k, (W, H), (x0, y0, x1, y1)) > 0.25
+            box = np.s_[y : y + bh, x : x + bw]
+            is_wide = bool(wide[box][labels[box] == k].any())
             roi = out[y0:y1, x0:x1]
             comp &= roi | tall[y0:y1, x0:x1]
             if not comp.any():
@@ -258,3 +258,23 @@ class ClassicalSegmenter:
             sel = (de < sliver_delta_e) | no_depth[y0:y1, x0:x1][rr, cc]
             roi[rr[sel], cc[sel]] = False
         return out
+
+
+def _upsampled_window(
+    labels: np.ndarray, k: int, size: tuple[int, int], window: tuple[int, int, int, int]
+) -> np.ndarray:
+    """``cv2.resize((labels == k) as float32, size, INTER_LINEAR)[y0:y1, x0:x1]`` for the
+    window (x0, y0, x1, y1). When ``size`` is exactly 4 times the labels' size only the
+    labels around the window are resized: each output pixel reads the same two source
+    pixels with the same weights (a margin of one source pixel keeps the border
+    clamping out of the window), so the values are the same."""
+    (W, H), (x0, y0, x1, y1) = size, window
+    h4, w4 = labels.shape
+    if (W, H) != (4 * w4, 4 * h4):
+        sub = (labels == k).astype(np.float32)
+        return cv2.resize(sub, (W, H), interpolation=cv2.INTER_LINEAR)[y0:y1, x0:x1]
+    sx0, sy0 = max(0, x0 // 4 - 1), max(0, y0 // 4 - 1)
+    sx1, sy1 = min(w4, x1 // 4 + 2), min(h4, y1 // 4 + 2)
+    sub = (labels[sy0:sy1, sx0:sx1] == k).astype(np.float32)
+    up = cv2.resize(sub, (4 * (sx1 - sx0), 4 * (sy1 - sy0)), interpolation=cv2.INTER_LINEAR)
+    return up[y0 - 4 * sy0 : y1 - 4 * sy0, x0 - 4 * sx0 : x1 - 4 * sx0]

@@ -68,3 +68,22 @@ def test_remove_small_components_drops_exactly_the_small_ones(min_area):
     got = remove_small_components(m > 0, min_area)
     assert got.dtype == bool and np.array_equal(got, want)
     assert 0 < got.sum() <= m.sum()
+
+
+def test_upsampled_window_is_the_window_of_the_full_resize():
+    from perception.segment_classical import _upsampled_window
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        h4, w4 = (int(x) for x in rng.integers(3, 50, 2))
+        coarse = (rng.random((h4 // 3 + 1, w4 // 3 + 1)) * 4).astype(np.float32)
+        labels = cv2.resize(coarse, (w4, h4), interpolation=cv2.INTER_NEAREST).astype(np.int32)
+        W, H = 4 * w4, 4 * h4
+        x0, x1 = sorted(int(v) for v in rng.integers(0, W + 1, 2))
+        y0, y1 = sorted(int(v) for v in rng.integers(0, H + 1, 2))
+        if x1 == x0 or y1 == y0:
+            continue
+        k = int(rng.integers(0, 4))
+        full = cv2.resize((labels == k).astype(np.float32), (W, H), interpolation=cv2.INTER_LINEAR)
+        got = _upsampled_window(labels, k, (W, H), (x0, y0, x1, y1))
+        assert np.array_equal(got, full[y0:y1, x0:x1])
