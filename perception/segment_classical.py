@@ -140,9 +140,11 @@ class ClassicalSegmenter:
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
         r = np.round(np.asarray(ref, dtype=np.float64))
-        # cv2 stub: absdiff takes a Scalar (4-tuple) as src2, the stub lists arrays only
-        d = cv2.absdiff(lab, (float(r[0]), float(r[1]), float(r[2]), 0.0))  # type: ignore[call-overload]
-        return cv2.transform(cv2.LUT(d, _SQUARES), np.ones((1, 3), np.float32))
+        # one lookup per channel: the square of |v - r| for each 8-bit value v (exact in
+        # float32), then the channels summed
+        v = np.arange(256, dtype=np.float64)
+        table = np.stack([_SQUARES[np.abs(v - r[c]).astype(np.intp)] for c in range(3)], axis=1)
+        return cv2.transform(cv2.LUT(lab, table.reshape(1, 256, 3)), np.ones((1, 3), np.float32))
 
     @staticmethod
     def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:
@@ -176,11 +178,22 @@ class ClassicalSegmenter:
 
     @staticmethod
     def _hysteresis(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
-        n, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
-        seeded = np.zeros(n, dtype=bool)
-        seeded[labels[strong]] = True
-        seeded[0] = False
-        return np.take(seeded, np.asarray(labels, dtype=np.int32))
+        """The 8-connected pieces of ``weak`` that hold a ``strong`` pixel. Each is
+        flood-filled from one of its strong pixels (``cv2.floodFill``: the cost of the
+        piece, not of labelling the whole image; the weak mask holds hundreds of
+        unseeded specks and one or two seeded pieces)."""
+        img = np.ascontiguousarray(weak, dtype=np.uint8)
+        h, w = img.shape
+        fill = np.zeros((h + 2, w + 2), np.uint8)
+        inside = fill[1:-1, 1:-1]
+        rows, cols = nonzero_rc(np.logical_and(strong, weak))
+        flags = 8 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (1 << 8)
+        left = np.arange(rows.size)
+        while left.size:
+            k = left[0]
+            cv2.floodFill(img, fill, (int(cols[k]), int(rows[k])), 1, 0, 0, flags)
+            left = left[inside[rows[left], cols[left]] == 0]
+        return inside.astype(bool)
 
     def _grabcut(self, rgb: np.ndarray, strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
         if not strong.any():

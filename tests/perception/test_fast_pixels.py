@@ -87,3 +87,30 @@ def test_upsampled_window_is_the_window_of_the_full_resize():
         full = cv2.resize((labels == k).astype(np.float32), (W, H), interpolation=cv2.INTER_LINEAR)
         got = _upsampled_window(labels, k, (W, H), (x0, y0, x1, y1))
         assert np.array_equal(got, full[y0:y1, x0:x1])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hysteresis_keeps_exactly_the_weak_pieces_holding_a_strong_pixel(seed):
+    from perception.segment_classical import ClassicalSegmenter
+
+    rng = np.random.default_rng(seed)
+    weak = rng.random((70, 110)) < 0.45  # many pieces, 8-connected through corners too
+    strong = weak & (rng.random(weak.shape) < 0.01 * (seed + 1))
+    n, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
+    want = np.isin(labels, np.unique(labels[strong])) & weak
+    got = ClassicalSegmenter._hysteresis(strong, weak)
+    assert got.dtype == bool and np.array_equal(got, want)
+    assert not ClassicalSegmenter._hysteresis(np.zeros_like(weak), weak).any()
+
+
+@pytest.mark.parametrize(
+    "ref", [(0, 0, 0), (255, 255, 255), (12.5, 200.4, 128), (127.5, 3.2, 250.6)]
+)
+def test_delta_e_squared_is_the_squared_absolute_difference(ref):
+    from perception.segment_classical import ClassicalSegmenter
+
+    lab = np.random.default_rng(5).integers(0, 256, (40, 60, 3)).astype(np.uint8)
+    r = np.round(np.asarray(ref, float))
+    want = ((lab.astype(np.float64) - r) ** 2).sum(axis=2).astype(np.float32)
+    got = ClassicalSegmenter._delta_e_squared(lab, np.asarray(ref, float))
+    assert got.dtype == np.float32 and np.array_equal(got, want)
