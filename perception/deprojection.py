@@ -165,9 +165,12 @@ def crossing_lift(
     if np.isfinite(h).sum() < window:
         return lift
     win = np.lib.stride_tricks.sliding_window_view(np.pad(h, window // 2, mode="edge"), window)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
-        hf = np.nanmedian(win, axis=1)
+    if np.isfinite(h).all():  # no NaN: the plain median is the same, without masked arrays
+        hf = np.median(win, axis=1)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
+            hf = np.nanmedian(win, axis=1)
     base = float(np.nanmedian(h))
     excess = np.nan_to_num(hf - base, nan=0.0)
     high = excess > radius_m
@@ -175,15 +178,8 @@ def crossing_lift(
         px, np.zeros((1, 1)), K, camera_pose, plane, use_depth=False, plane_offset_m=2.0 * radius_m
     ).points
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(top, axis=0), axis=1))])
-    i = 0
-    while i < n:
-        if not high[i]:
-            i += 1
-            continue
-        j = i
-        while j < n and high[j]:
-            j += 1
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], high.astype(np.int8), [0]])))
+    for i, j in zip(edges[::2], edges[1::2], strict=True):  # each run [i, j) of high pixels
         if i > 0 and j < n and arc[j - 1] - arc[i] >= min_run_radii * radius_m:
             lift[i:j] = np.clip(excess[i:j], 0.0, 2.0 * radius_m)
-        i = j
     return lift
