@@ -143,7 +143,9 @@ def _raster_ordered(paths: list[np.ndarray], width: int) -> list[np.ndarray]:
     for p in paths:
         flat = p[:, 0].astype(np.int64) * width + p[:, 1]
         i = int(np.argmin(flat))
-        if p.shape[0] > 1:
+        if p.shape[0] > 1 and i == 0 and (p[1] != p[0]).any():
+            p = p[::-1]  # the arc length is 0 at that pixel and positive at the far end
+        elif 0 < i < p.shape[0] - 1:  # (at the last pixel the path already runs to it)
             s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
             if s[i] < s[-1] - s[i]:
                 p = p[::-1]
@@ -590,6 +592,8 @@ class _ChainWalker:
         """Drop the last ``trim_px`` of skeleton at free ends: there the skeleton
         curls into the corners of a cut (an occluder's edge, a blunt tip)."""
         trim_px = self.trim_px
+        if not (at_start or at_end):  # both ends at crossings: nothing to trim
+            return seg
         if seg.shape[0] < 4 or _path_length(seg) < 4 * trim_px:
             return seg
         s_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
