@@ -29,6 +29,7 @@ from perception.deprojection import (
     valid_depth,
 )
 from perception.masks import remove_small_contours
+from perception.pixels import nonzero_rc
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
@@ -67,7 +68,7 @@ class ClassicalSegmenter:
         valid = valid_depth(depth)
         if not valid.any():
             raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
-        depth_f = cv2.medianBlur(np.where(valid, depth, 0).astype(np.float32), 5)
+        depth_f = cv2.medianBlur(np.where(valid, depth, 0).astype(np.float32, copy=False), 5)
         valid_f = valid & (depth_f > 0)
 
         pts, _ = depth_to_camera_points(depth_f, K, valid_f, self.cloud_step_px)
@@ -81,7 +82,7 @@ class ClassicalSegmenter:
         sigma = 1.4826 * float(np.median(np.abs(h_sub[inl_sub]))) if inl_sub.any() else 0.0
         h_thr = max(self.min_height_m, 3.0 * sigma)
 
-        lab = cv2.cvtColor(rgb.astype(np.uint8), cv2.COLOR_RGB2LAB)
+        lab = cv2.cvtColor(np.asarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2LAB)
         plane_px = valid_f & (np.abs(height) < min(h_thr, self.ransac_threshold_m))
         stat_sub = plane_px[::4, ::4]
         lab_sub = lab[::4, ::4]
@@ -139,9 +140,11 @@ class ClassicalSegmenter:
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
         r = np.round(np.asarray(ref, dtype=np.float64))
-        # cv2 stub: absdiff takes a Scalar (4-tuple) as src2, the stub lists arrays only
-        d = cv2.absdiff(lab, (float(r[0]), float(r[1]), float(r[2]), 0.0))  # type: ignore[call-overload]
-        return cv2.transform(cv2.LUT(d, _SQUARES), np.ones((1, 3), np.float32))
+        # one lookup per channel: the square of |v - r| for each 8-bit value v (exact in
+        # float32), then the channels summed
+        v = np.arange(256, dtype=np.float64)
+        table = np.stack([_SQUARES[np.abs(v - r[c]).astype(np.intp)] for c in range(3)], axis=1)
+        return cv2.transform(cv2.LUT(lab, table.reshape(1, 256, 3)), np.ones((1, 3), np.float32))
 
     @staticmethod
     def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:
@@ -175,11 +178,22 @@ class ClassicalSegmenter:
 
     @staticmethod
     def _hysteresis(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
-        n, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
-        seeded = np.zeros(n, dtype=bool)
-        seeded[np.unique(labels[strong])] = True
-        seeded[0] = False
-        return seeded[labels]
+        """The 8-connected pieces of ``weak`` that hold a ``strong`` pixel. Each is
+        flood-filled from one of its strong pixels (``cv2.floodFill``: the cost of the
+        piece, not of labelling the whole image; the weak mask holds hundreds of
+        unseeded specks and one or two seeded pieces)."""
+        img = np.ascontiguousarray(weak, dtype=np.uint8)
+        h, w = img.shape
+        fill = np.zeros((h + 2, w + 2), np.uint8)
+        inside = fill[1:-1, 1:-1]
+        rows, cols = nonzero_rc(np.logical_and(strong, weak))
+        flags = 8 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (1 << 8)
+        left = np.arange(rows.size)
+        while left.size:
+            k = left[0]
+            cv2.floodFill(img, fill, (int(cols[k]), int(rows[k])), 1, 0, 0, flags)
+            left = left[inside[rows[left], cols[left]] == 0]
+        return inside.astype(bool)
 
     def _grabcut(self, rgb: np.ndarray, strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
         if not strong.any():
@@ -237,9 +251,9 @@ class ClassicalSegmenter:
                 continue
             x0, y0 = max(0, 4 * x - margin), max(0, 4 * y - margin)
             x1, y1 = min(W, 4 * (x + bw) + margin), min(H, 4 * (y + bh) + margin)
-            sub = (labels == k).astype(np.float32)
-            comp = cv2.resize(sub, (W, H), interpolation=cv2.INTER_LINEAR)[y0:y1, x0:x1] > 0.25
-            is_wide = bool(wide[labels == k].any())
+            comp = _upsampled_window(labels, k, (W, H), (x0, y0, x1, y1)) > 0.25
+            box = np.s_[y : y + bh, x : x + bw]
+            is_wide = bool(wide[box][labels[box] == k].any())
             roi = out[y0:y1, x0:x1]
             comp &= roi | tall[y0:y1, x0:x1]
             if not comp.any():
@@ -253,7 +267,27 @@ class ClassicalSegmenter:
             lab_roi = lab[y0:y1, x0:x1].astype(np.float32)
             colour = lab_roi[comp].mean(axis=0)
             de = np.sqrt(np.sum(((lab_roi[band] - colour) * wl) ** 2, axis=1))
-            rr, cc = np.nonzero(band)
+            rr, cc = nonzero_rc(band)
             sel = (de < sliver_delta_e) | no_depth[y0:y1, x0:x1][rr, cc]
             roi[rr[sel], cc[sel]] = False
         return out
+
+
+def _upsampled_window(
+    labels: np.ndarray, k: int, size: tuple[int, int], window: tuple[int, int, int, int]
+) -> np.ndarray:
+    """``cv2.resize((labels == k) as float32, size, INTER_LINEAR)[y0:y1, x0:x1]`` for the
+    window (x0, y0, x1, y1). When ``size`` is exactly 4 times the labels' size only the
+    labels around the window are resized: each output pixel reads the same two source
+    pixels with the same weights (a margin of one source pixel keeps the border
+    clamping out of the window), so the values are the same."""
+    (W, H), (x0, y0, x1, y1) = size, window
+    h4, w4 = labels.shape
+    if (W, H) != (4 * w4, 4 * h4):
+        sub = (labels == k).astype(np.float32)
+        return cv2.resize(sub, (W, H), interpolation=cv2.INTER_LINEAR)[y0:y1, x0:x1]
+    sx0, sy0 = max(0, x0 // 4 - 1), max(0, y0 // 4 - 1)
+    sx1, sy1 = min(w4, x1 // 4 + 2), min(h4, y1 // 4 + 2)
+    sub = (labels[sy0:sy1, sx0:sx1] == k).astype(np.float32)
+    up = cv2.resize(sub, (4 * (sx1 - sx0), 4 * (sy1 - sy0)), interpolation=cv2.INTER_LINEAR)
+    return up[y0 - 4 * sy0 : y1 - 4 * sy0, x0 - 4 * sx0 : x1 - 4 * sx0]
