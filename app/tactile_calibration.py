@@ -110,7 +110,7 @@ def fit_taxel_calibration(
     return gain.reshape(shape), offset.reshape(shape), float(np.sqrt(np.mean(np.square(res))))
 
 
-def _face_down(normal: np.ndarray, point: np.ndarray) -> np.ndarray:
+def face_down(normal: np.ndarray, point: np.ndarray) -> np.ndarray:
     z = normal / np.linalg.norm(normal)
     x = np.cross([0.0, 1.0, 0.0], z)
     if np.linalg.norm(x) < 1e-6:
@@ -122,7 +122,7 @@ def _face_down(normal: np.ndarray, point: np.ndarray) -> np.ndarray:
     return T
 
 
-def _support_plane(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
+def support_plane(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
     """(point where the optical axis meets the support, its normal toward the camera)."""
     frame = cell.camera.capture()
     pts_cam, _ = depth_to_camera_points(frame.depth_m, frame.K, step=4)
@@ -138,7 +138,7 @@ def _support_plane(cell: Cell) -> tuple[np.ndarray, np.ndarray]:
     return pose[:3, 3] + s * axis, plane.normal
 
 
-def _mean_signal(cell: Cell, n: int) -> np.ndarray:
+def mean_signal(cell: Cell, n: int) -> np.ndarray:
     """Mean ``bias - volts`` over ``n`` fresh frames."""
     period = 1.0 / 1000.0
     acc = []
@@ -156,7 +156,7 @@ def _mean_signal(cell: Cell, n: int) -> np.ndarray:
     return np.mean(acc, axis=0)
 
 
-def _move(cell: Cell, start: Callable[[], MotionHandle], what: str) -> None:
+def move_and_wait(cell: Cell, start: Callable[[], MotionHandle], what: str) -> None:
     """Start a motion (``start()`` returns its handle) and wait for it to succeed."""
     try:
         r = wait_for(cell, start())
@@ -170,10 +170,12 @@ def calibrate_tactile(
     cell: Cell, frames_per_depth: int = 50, depths_m: tuple[float, ...] = DEPTHS_M
 ) -> TactileCalibrationResult:
     """Run the procedure on a connected cell (see the module doc)."""
-    point, normal = _support_plane(cell)
+    point, normal = support_plane(cell)
     cell.motion.set_plane(point, normal)
-    hover = _face_down(normal, point + HOVER_M * normal)
-    _move(cell, lambda: cell.motion.move_to(hover, "pad"), "to the hover pose above the support")
+    hover = face_down(normal, point + HOVER_M * normal)
+    move_and_wait(
+        cell, lambda: cell.motion.move_to(hover, "pad"), "to the hover pose above the support"
+    )
     cell.tactile.compute_bias()
     try:
         r = wait_for(
@@ -196,13 +198,15 @@ def calibrate_tactile(
     for depth in depths_m:
         T = hover.copy()
         T[:3, 3] = point + (h_touch - depth) * normal
-        _move(
+        move_and_wait(
             cell,
             partial(cell.motion.move_linear, T, "pad", max_speed_m_s=0.005),
             f"press to {depth * 1e3:.2f} mm",
         )
-        signals.append(_mean_signal(cell, frames_per_depth))
-    _move(cell, lambda: cell.motion.move_linear(hover, "pad", max_speed_m_s=0.01), "retract")
+        signals.append(mean_signal(cell, frames_per_depth))
+    move_and_wait(
+        cell, lambda: cell.motion.move_linear(hover, "pad", max_speed_m_s=0.01), "retract"
+    )
     S = np.array(signals)
     d = np.asarray(depths_m, dtype=float)
     c = fit_contact_depth(d, S)

@@ -1,4 +1,4 @@
-"""``cabletouch calibrate hand-eye|tactile``: calibrate the cell, write a configuration overlay.
+"""``cabletouch calibrate hand-eye|tactile|pad-mount``: calibrate, write a configuration overlay.
 
 * ``calibrate hand-eye [--config FILE] [--scene S] [--poses N] [--seed K] [--board ...]
   [--out OVERLAY.yaml]`` — views of a ChArUco board on the support from N arm poses
@@ -7,6 +7,10 @@
 * ``calibrate tactile [--config FILE] [--scene S] [--depths ...] [--seed K] [--out ...]``
   — presses on the flat support at known depths (:mod:`app.tactile_calibration`); writes
   ``calibration.tactile`` (per-taxel gain and offset).
+* ``calibrate pad-mount [--config FILE] [--scene S] [--peg DIAMETER_M HEIGHT_M] [--seed K]
+  [--out ...]`` — presses on the support (height) and on a peg at several yaws (x, y)
+  (:mod:`app.pad_mount_calibration`); writes ``calibration.flange_T_pad``. Run it with
+  ``--config`` set to the tactile overlay: it relies on the calibrated camera and pad.
 
 The overlay is a configuration file ``extends:`` the one given with ``--config`` (see
 :func:`app.config.load_config`): run with ``cabletouch run --config OVERLAY.yaml``. On the
@@ -217,6 +221,76 @@ def _tactile(args: argparse.Namespace) -> int:
     return 0
 
 
+def _peg(args: argparse.Namespace, cell: Cell):
+    from app.pad_mount_calibration import PegSize
+
+    if args.peg is not None:
+        d, h = args.peg
+        if not (0.002 <= d <= 0.02 and 0.003 <= h <= 0.03):
+            raise UsageError(
+                f"--peg: diameter {d} m must be within [0.002, 0.02] and height {h} m "
+                "within [0.003, 0.03]"
+            )
+        return PegSize((d, d), h)
+    spec = cell.world.scene.peg if cell.world is not None else None
+    if spec is None:
+        raise UsageError("no peg: the scene has no 'peg' key and no --peg was given")
+    return PegSize((2 * spec.radius, 2 * spec.radius), spec.height)
+
+
+def _finite_length(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return v
+
+
+def _pad_mount(args: argparse.Namespace) -> int:
+    from app.hand_eye_calibration import CalibrationFailed, pose_entry
+    from app.pad_mount_calibration import calibrate_pad_mount
+
+    cfg = load_config(args.config)
+    cell = _open_cell(cfg, args.scene, args.seed)
+    try:
+        cell.connect()
+        peg = _peg(args, cell)
+        run = calibrate_pad_mount(cell, peg, cfg.tactile.pitch_m)
+    except CalibrationFailed as err:
+        raise JobFailed(f"pad-mount calibration: {err}") from None
+    finally:
+        cell.close()
+    e = run.offset_pad * 1e3
+    print(
+        f"pad mount: face meets the support {run.plane_contact_height_m * 1e3:.3f} mm from "
+        f"where the configured mount puts it; {len(run.presses)} presses on the peg, "
+        f"felt point residual {run.fit.rms_m * 1e3:.3f} mm RMS"
+    )
+    seen = np.linalg.norm(run.fit.point_world[:2] - run.peg_seen_world[:2]) * 1e3
+    print(f"peg: felt {seen:.2f} mm (in the plane) from where the camera saw it")
+    print(f"offset in the pad frame: x {e[0]:.3f} y {e[1]:.3f} z {e[2]:.3f} mm")
+    entry = pose_entry(run.flange_T_pad)
+    print(f"flange_T_pad: xyz {entry['xyz']} m, rpy {entry['rpy_deg']} deg")
+    if cell.simulated:
+        true = cell.arm.tool_frames_true["pad"]
+        told = cell.kinematics.tool_frames["pad"]
+        err = told[:3, :3].T @ (run.flange_T_pad[:3, 3] - true[:3, 3]) * 1e3
+        before = np.linalg.norm(true[:3, 3] - told[:3, 3]) * 1e3
+        print(
+            f"simulator's truth: x {err[0]:.3f} y {err[1]:.3f} z {err[2]:.3f} mm off "
+            f"({np.linalg.norm(err):.3f} mm; configured {before:.3f} mm)"
+        )
+    comment = (
+        f"cabletouch calibrate pad-mount: {len(run.presses)} presses on the peg, "
+        f"residual {run.fit.rms_m * 1e3:.3f} mm RMS"
+    )
+    write_overlay(Path(args.out), args.config, {"flange_T_pad": entry}, comment)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("calibrate", help="calibrate the cell and write a configuration overlay")
     csub = p.add_subparsers(dest="calibrate_cmd", required=True)
@@ -264,3 +338,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="overlay to write (default: calibration.tactile.yaml)",
     )
     ta.set_defaults(func=_tactile)
+    pm = csub.add_parser(
+        "pad-mount", help="flange -> pad from presses on the support and on a peg at four yaws"
+    )
+    pm.add_argument(
+        "--config",
+        default=None,
+        help="cell YAML, calibrated camera and pad (the tactile overlay; default: "
+        f"{DEFAULT_CONFIG.name})",
+    )
+    pm.add_argument(
+        "--scene",
+        default="calibration_board",
+        help="simulated scene with a 'peg' (default: calibration_board)",
+    )
+    pm.add_argument("--seed", type=_seed, default=0, help="seed of the simulator")
+    pm.add_argument(
+        "--peg",
+        nargs=2,
+        type=_finite_length,
+        default=None,
+        metavar=("DIAMETER_M", "HEIGHT_M"),
+        help="the ball-ended pin on the support: its diameter and its tip's height "
+        "(default: the scene's)",
+    )
+    pm.add_argument(
+        "--out",
+        default="calibration.pad_mount.yaml",
+        help="overlay to write (default: calibration.pad_mount.yaml)",
+    )
+    pm.set_defaults(func=_pad_mount)

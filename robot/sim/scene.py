@@ -55,6 +55,11 @@ angles in keys ending ``_deg`` are degrees, colours are ``[r, g, b]`` in 0-255.
   plane normal. Its frame (OpenCV's board frame: origin at the first corner,
   x along its squares_x side, z into the support) is :func:`robot.sim.board.world_T_board`.
 
+``peg`` — optional ball-ended pin standing on the support, for ``cabletouch calibrate
+  pad-mount`` (the pad presses on its rounded tip): ``center`` [u, v] plane coordinates,
+  ``radius`` (of the pin and of its hemispherical tip), ``height`` of the tip over the
+  plane, ``color``. The camera sees a cylinder; the pad feels the tip's sphere.
+
 ``background`` — ``floor_height`` (a table top under the plane, ``null`` for
   none) and ``floor_color``.
 """
@@ -279,6 +284,19 @@ class BoardSpec(_Strict):
         return self
 
 
+class PegSpec(_Strict):
+    center: Vec2 = (0.0, 0.0)
+    radius: Annotated[float, Field(ge=0.001, le=0.01)] = 0.003
+    height: Annotated[float, Field(ge=0.003, le=0.03)] = 0.012
+    color: Color = (200, 60, 40)
+
+    @model_validator(mode="after")
+    def _tip_fits(self) -> PegSpec:
+        if self.height < 2 * self.radius:
+            raise ValueError(f"height ({self.height}) must be at least the tip's diameter")
+        return self
+
+
 class BackgroundSpec(_Strict):
     floor_height: Coordinate | None = 0.0
     floor_color: Color = (110, 110, 115)
@@ -299,6 +317,7 @@ class Scene(_Strict):
     noise: NoiseSpec = NoiseSpec()
     background: BackgroundSpec = BackgroundSpec()
     board: BoardSpec | None = None
+    peg: PegSpec | None = None
 
     @model_validator(mode="after")
     def _inside_plane(self) -> Scene:
@@ -313,6 +332,8 @@ class Scene(_Strict):
                     f"board does not fit on the plane (it reaches {reach.round(3)}"
                     f" m from the centre, the plane {half.round(3)} m)"
                 )
+        if self.peg is not None and np.any(np.abs(self.peg.center) + self.peg.radius > half + 1e-9):
+            raise ValueError(f"peg at {list(self.peg.center)} does not stand on the plane")
         for ci, cable in enumerate(self.cables):
             pts = np.abs(np.asarray(cable.control_points))
             bad = np.nonzero(np.any(pts > half - cable.radius, axis=1))[0]

@@ -82,6 +82,22 @@ class Occluder:
 
 
 @dataclass(frozen=True)
+class Peg:
+    """A ball-ended pin on the support: its axis from ``base`` to the tip's centre ``ball``."""
+
+    base: np.ndarray  # (3,) world, on the plane
+    ball: np.ndarray  # (3,) centre of the hemispherical tip
+    radius: float
+    color: tuple[int, int, int]
+
+    @property
+    def tip(self) -> np.ndarray:
+        """(3,) the highest point."""
+        n = (self.ball - self.base) / np.linalg.norm(self.ball - self.base)
+        return self.ball + self.radius * n
+
+
+@dataclass(frozen=True)
 class Glare:
     center: np.ndarray  # (3,) world, on the plane
     radius: float
@@ -232,6 +248,7 @@ class World:
         self.crossings = crossings
         self.occluders = occluders
         self.glare = glare
+        self.peg: Peg | None = None  # set from the scene's ``peg`` (calibrate pad-mount)
 
     @property
     def plane_point(self) -> np.ndarray:
@@ -343,7 +360,12 @@ class World:
             Glare(np.array([*g.center, 0.0]) @ R.T + world_T_plane[:3, 3], g.radius, g.strength)
             for g in scene.glare
         ]
-        return cls(scene, world_T_plane, cables, crossings, occluders, glare)
+        world = cls(scene, world_T_plane, cables, crossings, occluders, glare)
+        if scene.peg is not None:
+            p = scene.peg
+            base = world.from_plane(np.array([[*p.center, 0.0]]))[0]
+            world.peg = Peg(base, base + (p.height - p.radius) * R[:, 2], p.radius, p.color)
+        return world
 
     def objects(self, tube_sides: int = 16) -> list[SceneObject]:
         """Every mesh of the world, plane first."""
@@ -377,6 +399,10 @@ class World:
             objs.append(
                 SceneObject("occluder", occ.index, meshes.box(occ.world_T_box, occ.size), occ.color)
             )
+        if self.peg is not None:  # seen as a cylinder up to the tip's height
+            across = self.world_T_plane[:3, 0]  # the ring's reference: not along the pin's axis
+            pin = meshes.cylinder(self.peg.base, self.peg.tip, self.peg.radius, across, tube_sides)
+            objs.append(SceneObject("occluder", len(self.occluders), pin, self.peg.color))
         floor = self.scene.background.floor_height
         if floor is not None:
             T = np.eye(4)
@@ -397,6 +423,9 @@ class World:
                 n = int(np.ceil(np.linalg.norm(conn.end - conn.start) / spacing)) + 1
                 centers.append(np.linspace(conn.start, conn.end, n))
                 radii.append(np.full(n, conn.radius))
+        if self.peg is not None:  # the pin's tip; the pad never reaches its sides
+            centers.append(self.peg.ball[None, :])
+            radii.append(np.array([self.peg.radius]))
         return np.vstack(centers), np.concatenate(radii)
 
 

@@ -1,6 +1,6 @@
 # A ChArUco board (OpenCV aruco) printed on a level support, for `cabletouch calibrate hand-eye`.
 name: calibration_board
-description: A 8 x 6 ChArUco board (25 mm squares) on a level support; one cable off to the side.
+description: A 8 x 6 ChArUco board (25 mm squares) on a level support, a ball-ended pin (6 mm, 12 mm tall) beside it; one cable off to the side.
 seed: 7
 plane:
   center: [0.42, 0.0, 0.1]
@@ -15,6 +15,10 @@ board:
   dictionary: DICT_5X5_100
   center: [-0.03, 0.0]
   yaw_deg: 0.0
+peg:   # cabletouch calibrate pad-mount presses its top
+  center: [0.10, 0.10]
+  radius: 0.003
+  height: 0.012
 cables:
 - name: cable0
   radius: 0.004
