@@ -57,3 +57,46 @@ def test_a_board_larger_than_the_plane_is_refused() -> None:
     data["board"]["marker_m"] = 0.03
     with pytest.raises(SceneError, match="marker_m"):
         scene_from_dict(data, "marker.yaml")
+
+
+def test_the_peg_is_seen_as_a_pin_and_felt_as_its_rounded_tip(board_render) -> None:
+    from robot.sim.contact import ContactModel, PadGeometry
+    from robot.sim.renderer import CLASS_OCCLUDER
+
+    scene, world, frame = board_render
+    peg = world.peg
+    assert peg is not None
+    n = world.plane_normal
+    tip_height = (peg.tip - world.plane_point) @ n
+    assert tip_height == pytest.approx(scene.peg.height)
+    # the camera sees it: its pixels are an occluder standing 12 mm over the support
+    cam = np.linalg.inv(frame.world_T_camera)
+    p = frame.K @ (cam[:3, :3] @ peg.tip + cam[:3, 3])
+    u, v = int(round(p[0] / p[2])), int(round(p[1] / p[2]))
+    assert frame.classes[v, u] == CLASS_OCCLUDER
+    # the pad feels the tip's sphere: pressed 1 mm face-down over it, the contact is under
+    # the pad's centre and grows smoothly as the pad moves across (no plane felt)
+    contact = ContactModel(world, PadGeometry())
+    T = np.eye(4)
+    T[:3, 2] = n
+    T[:3, 0] = np.cross([0.0, 1.0, 0.0], n) / np.linalg.norm(np.cross([0.0, 1.0, 0.0], n))
+    T[:3, 1] = np.cross(n, T[:3, 0])
+    T[:3, 3] = peg.tip - 0.001 * n
+    M = contact.deformation(T)
+    assert 0.05e-3 < M.max() < 1e-3
+    assert np.allclose(M, M[::-1, ::-1])  # centred: symmetric
+    shifted = T.copy()
+    shifted[:3, 3] += 0.0005 * T[:3, 0]
+    M2 = contact.deformation(shifted)
+    assert M2[:3].sum() > M[:3].sum()  # the tip moved toward the first rows (pad -x)
+
+
+def test_a_peg_off_the_plane_or_too_short_for_its_tip_is_refused() -> None:
+    data = load_scene("calibration_board").model_dump(mode="json")
+    data["peg"]["center"] = [0.199, 0.0]
+    with pytest.raises(SceneError, match="peg at"):
+        scene_from_dict(data, "off.yaml")
+    data["peg"]["center"] = [0.1, 0.1]
+    data["peg"]["height"] = 0.004
+    with pytest.raises(SceneError, match="tip's diameter"):
+        scene_from_dict(data, "short.yaml")
