@@ -204,7 +204,10 @@ def press_peg(
         c = contact_centroid(tactile_map, pitch, "weighted")
     except ValueError as err:
         raise CalibrationFailed(f"{where}: {err}") from None
-    if abs(c[0]) > (rows / 2 - 0.5) * pitch or abs(c[1]) > cols / 2 * pitch * 0.75:
+    # the weighted centroid cannot read past the outer taxels' centres: near them, the tip
+    # is at (or past) the pad's edge and the reading means little
+    edge = 0.9 * (np.array([rows, cols]) / 2 - 0.5) * pitch
+    if abs(c[0]) > edge[0] or abs(c[1]) > edge[1]:
         raise CalibrationFailed(
             f"{where}: the peg was felt at the pad's edge ({c[0] * 1e3:.1f}, {c[1] * 1e3:.1f}) "
             "mm: the camera's aim is too far off"
