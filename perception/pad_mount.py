@@ -52,10 +52,12 @@ def locate_peg(
 ) -> PegSighting:
     """The top face of the one raised block ``height_m`` tall with a ``size_m`` top.
 
-    Points within ``max(2 mm, height / 4)`` of the block's height over the plane are
-    linked (closer than ``link_m``) into blobs; a blob whose in-plane extent is
-    within 3 mm of the top's size is the block. Raises :class:`PadMountError` when
-    there is none or more than one (naming what was found).
+    Points within ``max(2 mm, height / 6)`` of the block's height over the plane are
+    linked (closer than ``link_m``) into blobs; a blob whose mean height is within half
+    that band of the block's and whose in-plane extent is within 2 mm of the top's size
+    is the block (a cable's top seen through a slightly tilted plane, pieces of it
+    between dropouts, is lower). Raises :class:`PadMountError` when there is none or
+    more than one (naming what was found).
     """
     pts = np.asarray(points_world, dtype=float).reshape(-1, 3)
     if not np.all(np.isfinite(pts)):
@@ -63,8 +65,9 @@ def locate_peg(
     z = np.asarray(normal, dtype=float)
     z = z / np.linalg.norm(z)
     h = (pts - np.asarray(plane_point, dtype=float)) @ z
-    band = max(0.002, height_m / 4)
-    top = pts[np.abs(h - height_m) < band]
+    band = max(0.002, height_m / 6)
+    near = np.abs(h - height_m) < band
+    top, top_h = pts[near], h[near]
     if len(top) < min_points:
         raise PadMountError(
             f"no points {height_m * 1e3:.1f} +- {band * 1e3:.1f} mm over the plane: "
@@ -77,13 +80,13 @@ def locate_peg(
     sizes = sorted(size_m)
     for k in range(n):
         blob = top[labels == k]
-        if len(blob) < min_points:
+        if len(blob) < min_points or abs(top_h[labels == k].mean() - height_m) > band / 2:
             continue
         flat = blob - np.outer(blob @ z, z)
         centred = flat - flat.mean(axis=0)
         axes = np.linalg.svd(centred, full_matrices=False)[2][:2]
         ext = np.sort(np.ptp(centred @ axes.T, axis=0))
-        if abs(ext[0] - sizes[0]) < 0.003 and abs(ext[1] - sizes[1]) < 0.003:
+        if abs(ext[0] - sizes[0]) < 0.002 and abs(ext[1] - sizes[1]) < 0.002:
             found.append(PegSighting(blob.mean(axis=0), len(blob), (float(ext[0]), float(ext[1]))))
     if len(found) != 1:
         raise PadMountError(

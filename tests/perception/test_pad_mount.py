@@ -111,3 +111,16 @@ def test_no_peg_or_two_pegs_is_refused_with_what_was_found() -> None:
         )
     with pytest.raises(PadMountError, match="does not see the peg"):
         locate_peg(_cloud(rng, [], cable=False), [0, 0, 0.1], NORMAL, 0.012, (0.006, 0.006))
+
+
+def test_a_cable_seen_through_a_tilted_plane_is_not_taken_for_the_peg() -> None:
+    """The told camera's plane is 0.3 degrees off: 0.15 m away, a cable 8 mm tall reads
+    9 mm; broken by dropouts into pieces of about the peg's size, it still is not the peg."""
+    rng = np.random.default_rng(7)
+    pieces = []
+    for x in (0.45, 0.47, 0.49):  # 6 x 4 mm pieces of a cable's top at 9 mm
+        xy = rng.uniform([x, 0.13], [x + 0.006, 0.134], (60, 2))
+        pieces.append(np.column_stack([xy, 0.109 + rng.normal(0, 3e-4, 60)]))
+    cloud = np.vstack([_cloud(rng, [[0.32, 0.1]], cable=False), *pieces])
+    seen = locate_peg(cloud, [0, 0, 0.1], NORMAL, 0.012, (0.006, 0.006))
+    assert np.linalg.norm(seen.top_center[:2] - [0.32, 0.1]) < 3e-4
