@@ -273,7 +273,7 @@ def _pad_mount(args: argparse.Namespace) -> int:
     print(f"offset in the pad frame: x {e[0]:.3f} y {e[1]:.3f} z {e[2]:.3f} mm")
     entry = pose_entry(run.flange_T_pad)
     print(f"flange_T_pad: xyz {entry['xyz']} m, rpy {entry['rpy_deg']} deg")
-    if cell.simulated:
+    if cell.simulated and hasattr(cell.arm, "tool_frames_true"):  # not through MotoROS
         true = cell.arm.tool_frames_true["pad"]
         told = cell.kinematics.tool_frames["pad"]
         err = told[:3, :3].T @ (run.flange_T_pad[:3, 3] - true[:3, 3]) * 1e3
