@@ -264,9 +264,9 @@ def _pad_mount(args: argparse.Namespace) -> int:
         cell.close()
     e = run.offset_pad * 1e3
     print(
-        f"pad mount: face meets the support {run.plane_contact_height_m * 1e3:.3f} mm from "
-        f"where the configured mount puts it; {len(run.presses)} presses on the peg, "
-        f"felt point residual {run.fit.rms_m * 1e3:.3f} mm RMS"
+        f"pad mount: the face met the support where the configured mount puts it "
+        f"{run.plane_contact_height_m * 1e3:+.3f} mm over it; {len(run.presses)} presses on the "
+        f"peg, felt point residual {run.fit.rms_m * 1e3:.3f} mm RMS"
     )
     seen = np.linalg.norm(run.fit.point_world[:2] - run.peg_seen_world[:2]) * 1e3
     print(f"peg: felt {seen:.2f} mm (in the plane) from where the camera saw it")
