@@ -262,3 +262,76 @@ def merge_embedded(
         full[y0:y1, x0:x1] = m
         out.append(full)
     return Clusters(out, np.asarray(cent).reshape(-1, 3))
+
+
+def give_blended_seams(
+    clusters: Clusters,
+    rgb: np.ndarray,
+    lightness_weight: float = 0.35,
+    touch_px: int = 2,
+) -> Clusters:
+    """Give back the seams where two cables touch: pixels whose colour is a blend of
+    the two (a red and a blue cable side by side blur to a purple) land in whatever
+    cluster is nearest the blend, often a dark one, as thin slivers along the seam
+    that are traced as a cable that is not there (``tangle``: 4 curves for 3 cables).
+
+    A thin piece of a cluster (what an opening of a third of the cable width removes)
+    that touches two other clusters and whose mean colour (Lab, lightness weighted
+    ``lightness_weight``) lies nearer the segment between their centres than to its
+    own centre is split between the two, each pixel to the nearer. With fewer than
+    three clusters nothing changes.
+    """
+    masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
+    if len(masks) < 3:
+        return clusters
+    union = np.logical_or.reduce(masks)
+    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    pad = touch_px + 2
+    y0, x0 = max(0, by - pad), max(0, bx - pad)
+    y1, x1 = by + bh + pad, bx + bw + pad
+    sub = [m[y0:y1, x0:x1] for m in masks]
+    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
+    r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
+    k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
+    k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+    w = np.array([lightness_weight, 1.0, 1.0])
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y1, x0:x1], np.uint8), cv2.COLOR_RGB2LAB)
+    cent = np.asarray(clusters.centres_lab, float) * w
+    near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+    moves: list[tuple[int, np.ndarray, int, int]] = []
+    for k, m in enumerate(sub):
+        m8 = m.astype(np.uint8)
+        thin = m & ~(cv2.morphologyEx(m8, cv2.MORPH_OPEN, k_open) > 0)
+        n, labels = cv2.connectedComponents(thin.astype(np.uint8), connectivity=8)
+        for c in range(1, n):
+            piece = labels == c
+            others = [j for j in range(len(sub)) if j != k and (piece & near[j]).any()]
+            if len(others) < 2:
+                continue
+            x = lab[piece].astype(float).mean(axis=0) * w
+            best = min(
+                ((_to_segment(x, cent[i], cent[j]), i, j) for i in others for j in others if i < j),
+            )
+            if best[0] < float(np.linalg.norm(x - cent[k])):
+                moves.append((k, piece, best[1], best[2]))
+    if not moves:
+        return clusters
+    dist = [cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for m in sub]
+    for k, piece, i, j in moves:
+        to_i = piece & (dist[i] <= dist[j])
+        sub[k] &= ~piece
+        sub[i] |= to_i
+        sub[j] |= piece & ~to_i
+    out = []
+    for m in sub:
+        full = np.zeros(union.shape, dtype=bool)
+        full[y0:y1, x0:x1] = m
+        out.append(full)
+    return Clusters(out, clusters.centres_lab)
+
+
+def _to_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from point ``x`` to the segment ``a``–``b``."""
+    ab = b - a
+    t = float(np.clip(np.dot(x - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(x - (a + t * ab)))

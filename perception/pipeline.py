@@ -46,7 +46,7 @@ from perception.cloud import (
     project_on_plane,
     resample_chain,
 )
-from perception.clustering import Clusters, cluster_cables
+from perception.clustering import Clusters, cluster_cables, give_blended_seams
 from perception.deprojection import (
     InvalidDepthError,
     check_intrinsics,
@@ -242,8 +242,10 @@ def find_clusters(
     ``paper`` (and ``partition="colour"``, today's default): the seed's HDBSCAN
     colour clusters (:func:`cluster_cables`; pieces shorter than
     ``min_cable_length_m`` at the plane's distance, connectors, join the cluster they
-    touch). ``partition="topology"``: by topology (:func:`separate_instances` on the
-    skeleton of all cable pixels, chains linked across gaps only on evidence by
+    touch); ``default`` then gives the slivers of blended colour along the seam of two
+    touching cables back to them (:func:`give_blended_seams`).
+    ``partition="topology"``: by topology (:func:`separate_instances` on the skeleton
+    of all cable pixels, chains linked across gaps only on evidence by
     :func:`link_across_gaps`), one cluster per linked cable; each cluster is then
     skeletonised and traced on its own (:func:`cluster_stages`). On the simulated case
     studies topology is still less accurate than colour (cs1_clear centreline 1.39 vs
@@ -262,6 +264,8 @@ def find_clusters(
             fragment_extent_px=p.min_cable_length_m * K[0, 0] / max(z, 1e-6),
             seed=p.seed,
         )
+        if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
+            c = give_blended_seams(c, rgb)
         return FoundClusters(c.masks, c.centres_lab)
     instances = separate_instances(mask, rgb, "default", p.instance_params())
     groups = link_across_gaps(instances, mask, rgb, p.instance_params())

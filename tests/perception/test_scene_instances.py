@@ -37,3 +37,11 @@ def test_two_identical_black_cables_crossing_are_two_cables():
     res, m = _perceive("twins", "default")
     assert len(res.cables) == 2 and m["topology_ok"]
     assert m["completeness"] >= 0.98 and m["centerline_mean_m"] <= 0.0015
+
+
+def test_tangle_three_cables_of_three_colours():
+    """Three cables touching at shallow crossings: the blended seams between red and
+    blue are not traced as a fourth, black cable (3 curves, topology right)."""
+    res, m = _perceive("tangle", "default", partition="colour")
+    assert len(res.cables) == 3 and m["topology_ok"]
+    assert m["completeness"] >= 0.93 and m["centerline_mean_m"] <= 0.0012
