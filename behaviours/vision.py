@@ -176,6 +176,7 @@ class ClusterCables(Leaf):
             np.asarray(frame.K, float),
             frame.camera_pose,
             visual_params(self.params),
+            frame.depth_m,
         )
         if len(found) == 0:
             return self.fail("clustering: no cable cluster")

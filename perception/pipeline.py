@@ -236,6 +236,7 @@ def find_clusters(
     K: np.ndarray,
     camera_pose: np.ndarray,
     p: VisualParams,
+    depth_m: np.ndarray | None = None,
 ) -> FoundClusters:
     """``ClusterCables``: the cables of the processed cable mask.
 
@@ -243,7 +244,9 @@ def find_clusters(
     colour clusters (:func:`cluster_cables`; pieces shorter than
     ``min_cable_length_m`` at the plane's distance, connectors, join the cluster they
     touch); ``default`` then gives the slivers of blended colour along the seam of two
-    touching cables back to them (:func:`give_blended_seams`).
+    touching cables back to them (:func:`give_blended_seams`) and splits a colour cluster
+    that holds several cables (same colour) into one cluster per cable, as its own traced
+    and ordered chains show them (:func:`split_by_cables`; ``depth_m`` for their lift).
     ``partition="topology"``: by topology (:func:`separate_instances` on the skeleton
     of all cable pixels, chains linked across gaps only on evidence by
     :func:`link_across_gaps`), one cluster per linked cable; each cluster is then
@@ -266,11 +269,52 @@ def find_clusters(
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
             c = give_blended_seams(c, rgb)
+            parts = [split_by_cables(m, depth_m, K, camera_pose, plane, p) for m in c.masks]
+            c = Clusters(
+                [m for ms in parts for m in ms],
+                np.asarray([c.centres_lab[i] for i, ms in enumerate(parts) for _ in ms]),
+            )
         return FoundClusters(c.masks, c.centres_lab)
     instances = separate_instances(mask, rgb, "default", p.instance_params())
     groups = link_across_gaps(instances, mask, rgb, p.instance_params())
     c = instances_as_clusters(instances, groups, rgb, mask)
     return FoundClusters(c.masks, c.centres_lab, instances=instances)
+
+
+def split_by_cables(
+    cluster_mask: np.ndarray,
+    depth_m: np.ndarray | None,
+    K: np.ndarray,
+    camera_pose: np.ndarray,
+    plane: Plane,
+    p: VisualParams,
+) -> list[np.ndarray]:
+    """One mask per cable of a colour cluster: the cluster's own stages (skeleton, trace
+    through crossings, ordering across gaps, :func:`cluster_stages`) give its cables; with
+    two or more of at least ``min_cable_length_m`` each pixel goes to the nearest cable's
+    curve in the image and also to every other one within a cable radius (the pixels of a
+    crossing belong to both), so each cable is traced on its own and the tree, which fits
+    one spline per cluster, reconstructs each (two cables of one colour). A cluster of one
+    cable comes back unchanged."""
+    mask = np.asarray(cluster_mask, dtype=bool)
+    skel = skeletonize(mask)
+    pose = np.asarray(camera_pose, dtype=np.float64)
+    radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
+    o = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p).ordering
+    curves = [o.chain_points(c) for c in range(len(o.chains))]
+    curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
+    if len(curves) < 2:
+        return [mask]
+    dist = []
+    for c in curves:
+        line = np.full(mask.shape, 255, np.uint8)
+        uv = np.round(project_to_image(c, K, pose)).astype(np.int32)
+        cv2.polylines(line, [uv.reshape(-1, 1, 2)], False, 0, 1)
+        dist.append(cv2.distanceTransform(line, cv2.DIST_L2, 5))
+    d = np.stack(dist)
+    nearest = np.argmin(d, axis=0)
+    r_px = max(1.0, radius_px(mask, skel))
+    return [mask & ((nearest == i) | (d[i] <= r_px)) for i in range(len(curves))]
 
 
 def cable_radius_m(
@@ -509,7 +553,7 @@ def run_visual_pipeline(
                 seg.support_mask if seg is not None else ~mask, depth_m, K, pose, p
             )
     with timer.stage("clustering"):
-        clusters = find_clusters(rgb, mask, plane, K, pose, p)
+        clusters = find_clusters(rgb, mask, plane, K, pose, p, depth_m)
     results: list[ClusterResult] = []
     cables: list[CableResult] = []
     for ci, cmask in enumerate(clusters.masks):
