@@ -156,7 +156,8 @@ class ClusterCables(Leaf):
     """Cable instances of the cable mask → one :class:`CableWork` per cluster.
 
     ``pipeline.find_clusters`` (connector-sized pieces measured at the plane's
-    distance). SUCCESS with ``cables``; FAILURE "clustering: no cable cluster".
+    distance; in default mode one cluster per cable, also for cables of one colour).
+    SUCCESS with ``cables``; FAILURE "clustering: no cable cluster".
     """
 
     INPUT_PORTS: typing.ClassVar = {
