@@ -14,9 +14,15 @@ Pacing (``pacing``):
 * ``on-answer`` — the next poll as soon as the answer is in (as fast as the finger
   replies).
 
-Each poll writes ``a`` and reads ``rows * cols * 2`` bytes within the frame deadline;
-pieces that arrive within it are joined (pyserial's read loops until the count or the
-deadline). What can go wrong on a USB serial link, and what the reader does:
+Each poll writes ``a`` and reads ``rows * cols * 2`` bytes within the frame deadline of
+the poll; pieces that arrive within it are joined (:func:`robot.suntouch.reading.read_by`),
+and counted: an answer is held until the line has stayed quiet after it for
+``tail_guard_s`` — none while every answer so far came in one piece (a count that started
+inside an earlier answer then has the rest of that answer waiting behind it at once),
+the median round trip + 0.2 ms once any answer came in pieces, at connect or later
+(``split_answers``; the guard never goes back down). The held answer is processed while
+the finger answers the next poll. What can go wrong on a USB serial link, and what the
+reader does:
 
 * a short read (deadline passed)   -> counted in ``timeouts`` (``partial_frames`` when
   some bytes came); the line is drained until quiet for one deadline, the late bytes
@@ -67,6 +73,8 @@ from robot.suntouch import link as linkcheck
 from robot.suntouch.link import LinkReport
 from robot.suntouch.processing import Calibration, TactileChain
 from robot.suntouch.protocol import COUNT_MASK, POLL, VOLTS_PER_COUNT, frame_size
+from robot.suntouch.reading import read_by
+from robot.timer_slack import tighten_timer_slack
 
 log = logging.getLogger(__name__)
 
@@ -88,6 +96,7 @@ class SUNTouchStats:
     frames: int = 0  # frames accepted into the ring buffer (or the bias)
     timeouts: int = 0  # short reads at the frame deadline
     partial_frames: int = 0  # ... of which some bytes had come (pieces not joined in time)
+    split_answers: int = 0  # whole answers that came in more than one piece
     garbage: int = 0  # frames dropped because stray bytes followed them
     resyncs: int = 0  # answers confirmed whole (quiet after them) following a fault
     stray_flushes: int = 0  # bytes found waiting before a poll (late answer, noise): flushed
@@ -127,8 +136,9 @@ class SUNTouchDriver(Device):
     measured at connect, within ``frame_timeout_bounds_s`` / ``bias_timeout_bounds_s``;
     a number fixes them. ``check_link=False`` skips the shape and latency probes (the
     frame deadline is then ``frame_timeout_s`` or its lower bound). ``tail_guard_s``: how
-    long the line must stay quiet after an answer before it is accepted (``None``: 0.2 ms
-    when the answers came in one piece at connect, else the median round trip + 0.2 ms).
+    long the line must stay quiet after an answer before it is accepted (``None``: none
+    while the answers come in one piece, the median round trip + 0.2 ms from the first
+    answer seen in pieces, at connect or later; a number fixes it).
     """
 
     def __init__(
@@ -240,7 +250,8 @@ class SUNTouchDriver(Device):
         self._pending: tuple[bytes, float, float] | None = None  # (answer, stamp, read end)
         # how long the line must stay quiet after an answer before it is accepted
         self._fixed_tail_guard = tail_guard_s
-        self.tail_guard_s = 0.0002 if tail_guard_s is None else float(tail_guard_s)
+        self.tail_guard_s = 0.0 if tail_guard_s is None else float(tail_guard_s)
+        self._pieces_seen = False  # an answer came in pieces (at connect or since)
         self.link: LinkReport | None = None  # what connect() found; None before
 
     # -- life cycle (Device) -------------------------------------------------------
@@ -447,12 +458,8 @@ class SUNTouchDriver(Device):
         if self._fixed_bias_timeout is not None:
             bias_t = float(self._fixed_bias_timeout)
         self.frame_timeout_s, self.bias_timeout_s = frame_t, bias_t
-        if self.check_link and self._fixed_tail_guard is None and pieces > 1:
-            # answers come in pieces: a count that started one piece early is followed by
-            # the rest within one gap between pieces, which is shorter than a round trip
-            # (the gaps a loaded host sees are unreliable both ways; the median round
-            # trip over 20 polls is not)
-            self.tail_guard_s = min(rtt + 0.0002, frame_t)
+        if self.check_link and pieces > 1:
+            self._guard_pieces(rtt)
         ser.timeout = frame_t
         warnings = []
         if self.check_link and p25 > self.slow_round_trip_s:  # judged on the adapter's floor
@@ -481,6 +488,7 @@ class SUNTouchDriver(Device):
                 ser.close()
 
     def _run(self) -> None:
+        tighten_timer_slack()  # sleeps and read deadlines of this thread wake on time
         next_t = time.perf_counter()
         self._rate_t0, self._rate_n0 = next_t, 0
         while not self._stop.is_set():
@@ -533,27 +541,25 @@ class SUNTouchDriver(Device):
 
     def _poll_once(self, ser: serial.Serial) -> bool:
         """One poll; True when a whole answer came (held until the line is seen quiet)."""
-        self._settle_pending(ser)
-        if self._bias_requested > self._bias_completed and not self._chain.bias_running:
-            self._chain.request_bias()
-            self._bias_started = self._bias_requested
-            self._bias_t0 = time.perf_counter()
-        waiting = ser.in_waiting
-        if waiting:
-            ser.reset_input_buffer()
-            self._stats.stray_flushes += 1
-            self._stats.stray_bytes += waiting
-            self._resync = True
+        held = self._check_line(ser)
         try:
             ser.write(POLL)
         except serial.SerialTimeoutException:
             self._stats.timeouts += 1  # the device does not take our bytes: not an unplug
             ser.reset_output_buffer()
             self._resync = True
+            if held is not None:
+                self._commit(*held)
             return False
         t0 = time.perf_counter()
         self._stats.polls += 1
-        payload = ser.read(self.frame_bytes)  # joins pieces until the count or the deadline
+        if held is not None:  # processed while the finger answers this poll
+            self._commit(*held)
+        if self._bias_requested > self._bias_completed and not self._chain.bias_running:
+            self._chain.request_bias()
+            self._bias_started = self._bias_requested
+            self._bias_t0 = time.perf_counter()
+        payload, pieces = read_by(ser, self.frame_bytes, t0 + self.frame_timeout_s)
         if len(payload) < self.frame_bytes:
             self._stats.timeouts += 1
             if payload:
@@ -583,23 +589,53 @@ class SUNTouchDriver(Device):
             self._resync = False
             self._stats.resyncs += 1
         self._round_trips.append(round_trip)
-        # held until the line is seen quiet after it (_settle_pending, before the next poll)
+        if pieces > 1:
+            self._stats.split_answers += 1
+            if not self._pieces_seen:
+                self._guard_pieces(float(np.median(np.fromiter(self._round_trips, float))))
+                log.warning(
+                    "SUNTouch %s: an answer came in pieces; the line must now stay quiet "
+                    "%.2f ms after each answer (tail guard)",
+                    self.port,
+                    1e3 * self.tail_guard_s,
+                )
+        # held until the line is seen quiet after it (_check_line, before the next poll)
         self._pending = (payload, self._clock.now(), time.perf_counter())
         return True
 
-    def _settle_pending(self, ser: serial.Serial) -> None:
-        """Accept the held answer if nothing followed it for ``tail_guard_s``, else drop it."""
-        if self._pending is None:
-            return
-        payload, t, t_read = self._pending
-        self._pending = None
-        wait = t_read + self.tail_guard_s - time.perf_counter()
-        if wait > 0:
-            time.sleep(wait)
-        if ser.in_waiting:  # a tail followed: the count started inside an earlier answer
-            self._garbled(ser, ser.in_waiting)
-            return
-        self._commit(payload, t)
+    def _guard_pieces(self, round_trip_s: float) -> None:
+        """Answers come in pieces: hold each one until the line stays quiet a round trip.
+
+        A count that started one piece early is followed by the rest within one gap
+        between pieces, which is shorter than a round trip (the gaps a loaded host sees
+        are unreliable both ways; the median round trip is not).
+        """
+        self._pieces_seen = True
+        if self._fixed_tail_guard is None:  # (a fixed guard stays as it was given)
+            self.tail_guard_s = min(round_trip_s + 0.0002, self.frame_timeout_s)
+
+    def _check_line(self, ser: serial.Serial) -> tuple[bytes, float] | None:
+        """Before a poll: the held answer if nothing followed it for ``tail_guard_s``.
+
+        Bytes on the line drop the held answer (a tail: its count started inside an
+        earlier answer) or, with none held, are strays; either way they are flushed.
+        """
+        held, self._pending = self._pending, None
+        if held is not None:
+            wait = held[2] + self.tail_guard_s - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+        waiting = ser.in_waiting
+        if not waiting:
+            return None if held is None else (held[0], held[1])
+        if held is not None:
+            self._garbled(ser, waiting)
+            return None
+        ser.reset_input_buffer()
+        self._stats.stray_flushes += 1
+        self._stats.stray_bytes += waiting
+        self._resync = True
+        return None
 
     def _commit(self, payload: bytes, t: float) -> None:
         counts = (np.frombuffer(payload, dtype="<u2") & COUNT_MASK).reshape(self.rows, self.cols)

@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from robot.suntouch.protocol import POLL, encode_counts, frame_size, volts_to_counts
+from robot.timer_slack import tighten_timer_slack
 
 MapSource = Sequence[np.ndarray] | Callable[[], np.ndarray]
 REST_VOLTS = 2.5  # a pad in the air reads around here
@@ -382,6 +383,9 @@ class SUNTouchEmulator:
         return next_due
 
     def _run(self) -> None:
+        # the modelled latencies are fractions of a millisecond: wake on time for them,
+        # not up to the default 50 us timer slack late
+        tighten_timer_slack()
         poll = POLL[0]
         while not self._stop.is_set():
             fd = self._master
