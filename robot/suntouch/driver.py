@@ -592,7 +592,9 @@ class SUNTouchDriver(Device):
         if pieces > 1:
             self._stats.split_answers += 1
             if not self._pieces_seen:
-                self._guard_pieces(float(np.median(np.fromiter(self._round_trips, float))))
+                # (this answer's round trip spans its gaps; a loaded host only lengthens it)
+                median = float(np.median(np.fromiter(self._round_trips, float)))
+                self._guard_pieces(max(round_trip, median))
                 log.warning(
                     "SUNTouch %s: an answer came in pieces; the line must now stay quiet "
                     "%.2f ms after each answer (tail guard)",

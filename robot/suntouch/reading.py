@@ -27,7 +27,8 @@ def read_by(ser: serial.Serial, size: int, deadline: float) -> tuple[bytes, int]
     """Up to ``size`` bytes that arrive before ``deadline`` (``time.perf_counter``), and
     how many reads they took (the pieces the host saw; 0 when nothing came).
 
-    Returns early, with fewer bytes, at the deadline. ``serial.SerialException`` when the
+    Returns early, with fewer bytes, at the deadline; bytes already waiting are read even
+    when the call comes after it. ``serial.SerialException`` when the
     port reads nothing after reporting data (the adapter was unplugged) or fails.
     """
     if not ser.is_open or ser.fd is None:
@@ -36,9 +37,8 @@ def read_by(ser: serial.Serial, size: int, deadline: float) -> tuple[bytes, int]
     got = bytearray()
     pieces = 0
     while len(got) < size:
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            break
+        # what is on the line is read even when the reader comes late to it
+        left = max(0.0, deadline - time.perf_counter())
         try:
             ready, _, _ = select.select([fd], [], [], left)
             if not ready:
@@ -55,4 +55,6 @@ def read_by(ser: serial.Serial, size: int, deadline: float) -> tuple[bytes, int]
             )
         got += piece
         pieces += 1
+        if time.perf_counter() >= deadline:
+            break
     return bytes(got), pieces

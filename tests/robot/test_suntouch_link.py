@@ -205,6 +205,39 @@ def test_the_tail_guard_is_longer_for_answers_in_pieces():
     assert one_piece < 0.001 <= pieces  # 8-byte pieces 0.5 ms apart: a round trip ~1.6 ms
 
 
+def test_answers_in_one_piece_need_no_guard_and_the_first_split_one_raises_it(caplog, escaped):
+    # an adapter that forwarded whole answers at connect starts forwarding pieces (as an
+    # FTDI chip does when an answer straddles its latency timer's tick)
+    with (
+        SUNTouchEmulator(source=_script(3000), timing="low-latency") as emu,
+        SUNTouchDriver(emu.path) as drv,
+    ):
+        assert drv.link.tail_guard_s == 0.0 and drv.tail_guard_s == 0.0
+        drv.wait_bias()
+        assert drv.stats().split_answers == 0
+        emu.timing = timing_mode("chunked")
+        with caplog.at_level(logging.WARNING, logger="robot.suntouch.driver"):
+            _wait(lambda: drv.stats().split_answers >= 5)
+        guard, s = drv.tail_guard_s, drv.stats()
+        n0 = s.frames
+        _wait(lambda: drv.stats().frames > n0 + 20)
+        ks = [_index(f) for f in drv.frames_since(-1.0)]  # exact maps only
+    # at least the round trip of an answer in three pieces 0.5 ms apart (+ 0.2 ms)
+    assert guard > 0.0012
+    assert drv.link.tail_guard_s == 0.0  # what connect found stays on record
+    assert sum("came in pieces" in r.getMessage() for r in caplog.records) == 1
+    assert all(b > a for a, b in zip(ks, ks[1:], strict=False))
+
+
+def test_a_fixed_guard_stays_when_answers_come_in_pieces(escaped):
+    with (
+        SUNTouchEmulator(timing="chunked") as emu,
+        SUNTouchDriver(emu.path, tail_guard_s=0.0001) as drv,
+    ):
+        _wait(lambda: drv.stats().split_answers >= 3)
+        assert drv.tail_guard_s == drv.link.tail_guard_s == 0.0001
+
+
 def test_pieces_within_the_derived_deadline_are_joined(escaped):
     slow = EmulatorTiming(answer_latency_s=0.0002, chunk_bytes=8, chunk_gap_s=0.004)
     with (
