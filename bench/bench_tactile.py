@@ -29,8 +29,11 @@ import multiprocessing as mp
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
 
 from robot.suntouch import SUNTouchDriver
 from robot.suntouch.emulator import TIMING_MODES, SUNTouchEmulator
@@ -62,6 +65,11 @@ def _index_gaps(frames) -> int:
     """Consecutive frames whose maps are not neighbours in the script (a lost answer)."""
     ks = [int(round(f.raw_volts[0, 0] / VOLTS_PER_COUNT)) - BASE for f in frames]
     return sum(abs(b - a) != 1 for a, b in zip(ks, ks[1:], strict=False))
+
+
+def _percentile_ms(ages: list[float], q: float) -> float | None:
+    finite = [a for a in ages if np.isfinite(a)]
+    return round(1e3 * float(np.percentile(finite, q)), 3) if finite else None
 
 
 def run_mode(mode: str, args: argparse.Namespace, baseline: bool = False) -> dict:
@@ -158,8 +166,9 @@ def run_mode(mode: str, args: argparse.Namespace, baseline: bool = False) -> dic
         "round_trip_ms_running": round(1e3 * s1.round_trip_s, 3),
         "frame_timeout_ms": round(1e3 * link.frame_timeout_s, 2),
         "warning": bool(link.warnings),
-        "latest_age_ms_p50": round(1e3 * float(np.percentile(ages, 50)), 3),
-        "latest_age_ms_p99": round(1e3 * float(np.percentile(ages, 99)), 3),
+        # (over the asks that got a frame; the others are counted in latest_unavailable)
+        "latest_age_ms_p50": _percentile_ms(ages, 50),
+        "latest_age_ms_p99": _percentile_ms(ages, 99),
         "latest_unavailable": int(np.sum(~np.isfinite(ages))),
         "emulator": "in-process"
         if args.in_process

@@ -10,7 +10,10 @@ Pacing (``pacing``):
 
 * ``schedule`` — a poll every ``1 / rate_hz``; a poll never goes before the previous
   answer is in, so when the finger answers slower than the schedule the slots its answer
-  overran are counted in ``finger_limited`` (the finger's own rate), not as lost;
+  overran are counted in ``finger_limited`` (the finger's own rate), not as lost; when
+  the finger's median round trip fits a slot, a late poll is the host's doing (the
+  reader descheduled) and its slots are caught up with back-to-back polls instead, as
+  long as the reader is at most 20 periods behind;
 * ``on-answer`` — the next poll as soon as the answer is in (as fast as the finger
   replies).
 
@@ -57,6 +60,7 @@ import collections
 import contextlib
 import dataclasses
 import logging
+import math
 import termios
 import threading
 import time
@@ -252,6 +256,9 @@ class SUNTouchDriver(Device):
         self._fixed_tail_guard = tail_guard_s
         self.tail_guard_s = 0.0 if tail_guard_s is None else float(tail_guard_s)
         self._pieces_seen = False  # an answer came in pieces (at connect or since)
+        # the finger's median round trip (at connect, then over the last answers); inf:
+        # not known yet, so an answer that overran its slot is taken as the finger's pace
+        self._round_trip_s = math.inf
         self.link: LinkReport | None = None  # what connect() found; None before
 
     # -- life cycle (Device) -------------------------------------------------------
@@ -461,6 +468,7 @@ class SUNTouchDriver(Device):
         if self.check_link and pieces > 1:
             self._guard_pieces(rtt)
         ser.timeout = frame_t
+        self._round_trip_s = rtt if math.isfinite(rtt) else math.inf
         warnings = []
         if self.check_link and p25 > self.slow_round_trip_s:  # judged on the adapter's floor
             warnings.append(linkcheck.slow_link_warning(self.port, p25, detail, timer))
@@ -524,6 +532,10 @@ class SUNTouchDriver(Device):
         next_t += period
         behind = now - next_t
         if took_s > period and behind > 0:
+            if whole and self._round_trip_s < period and behind <= _CATCH_UP_PERIODS * period:
+                # the finger answers within a slot (its median round trip): this poll was
+                # late through the host (the reader descheduled), so catch up
+                return next_t
             # the poll itself overran its slot: poll again at once, re-anchored; a whole
             # answer means the finger set the pace (not lost), a failed one is counted
             missed = int(behind / period)
@@ -685,7 +697,7 @@ class SUNTouchDriver(Device):
             with self._lock:
                 self._stats.rate_hz = (self._stats.frames - self._rate_n0) / (now - self._rate_t0)
                 if rtts is not None:
-                    self._stats.round_trip_s = float(np.median(rtts))
+                    self._stats.round_trip_s = self._round_trip_s = float(np.median(rtts))
                     self._stats.round_trip_p95_s = float(np.percentile(rtts, 95))
             self._rate_t0, self._rate_n0 = now, self._stats.frames
 

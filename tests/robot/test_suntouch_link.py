@@ -156,6 +156,25 @@ def test_a_finger_slower_than_the_schedule_is_not_counted_as_lost(escaped):
     assert s.lost_polls == s.skipped_polls + s.timeouts + s.garbage + s.errors
 
 
+@pytest.mark.parametrize(
+    ("finger_round_trip_s", "took_s", "now", "next_slot", "finger_limited"),
+    [
+        (0.0006, 0.0025, 0.0025, 0.001, 0),  # host hiccup, finger keeps up: catch up
+        (0.0006, 0.0005, 0.0025, 0.001, 0),  # the loop (not a poll) late: catch up
+        (0.0020, 0.0025, 0.0025, 0.002, 1),  # the finger's pace: re-anchored, not lost
+        (float("inf"), 0.0025, 0.0025, 0.002, 1),  # pace unknown yet: the finger's
+        (0.0006, 0.0305, 0.0305, 0.030, 29),  # 29 slots behind: past catching up
+    ],
+)
+def test_the_schedule_catches_up_a_host_hiccup_but_follows_a_slow_finger(
+    finger_round_trip_s, took_s, now, next_slot, finger_limited
+):
+    drv = SUNTouchDriver("/dev/null", rate_hz=1000.0)  # (pacing only: never connected)
+    drv._round_trip_s = finger_round_trip_s
+    assert drv._next_slot(0.0, now, took_s, whole=True) == pytest.approx(next_slot)
+    assert drv.stats().finger_limited == finger_limited and drv.stats().skipped_polls == 0
+
+
 def test_on_answer_pacing_polls_as_soon_as_the_answer_is_in(escaped):
     with (
         SUNTouchEmulator(source=_script(3000), timing="jittered") as emu,
