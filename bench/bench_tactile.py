@@ -1,6 +1,7 @@
 """Frame rate, lost frames and bias time of the SUNTouch driver for each emulator mode.
 
 Usage: python bench/bench_tactile.py [--duration 5] [--rate 1000] [--pacing schedule]
+       [--frame-timeout-ms MS]
        [--modes low-latency,ftdi-16ms,chunked,jittered] [--baseline] [--in-process]
 
 For each emulator timing mode (robot/suntouch/emulator.py: ``low-latency`` forwards each
@@ -92,6 +93,8 @@ def run_mode(mode: str, args: argparse.Namespace, baseline: bool = False) -> dic
     n_buffer = int(args.duration * args.rate * 1.2) + 1000
     # the baseline: the settings before the link check (5 ms deadline, 1 s bias timeout)
     fixed = dict(frame_timeout_s=0.005, bias_timeout_s=1.0, check_link=False) if baseline else {}
+    if args.frame_timeout_ms is not None and not baseline:
+        fixed["frame_timeout_s"] = args.frame_timeout_ms / 1e3
     drv = SUNTouchDriver(
         path,
         rows=args.rows,
@@ -193,6 +196,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=1000.0, help="poll rate, Hz")
     ap.add_argument("--pacing", choices=("schedule", "on-answer"), default="schedule")
     ap.add_argument(
+        "--frame-timeout-ms",
+        type=float,
+        default=None,
+        help="fix the frame deadline (default: derived from the round trip at connect, "
+        "which on a loaded host varies from run to run)",
+    )
+    ap.add_argument(
         "--modes", default=DEFAULT_MODES, help=f"comma-separated, of {', '.join(TIMING_MODES)}"
     )
     ap.add_argument("--rows", type=int, default=6)
@@ -211,6 +221,12 @@ def main(argv: list[str] | None = None) -> int:
         "CPU); needs the privilege, ignored without it",
     )
     args = ap.parse_args(argv)
+    if args.frame_timeout_ms is not None and not 0 < args.frame_timeout_ms <= 1000:
+        print(
+            f"bench_tactile: --frame-timeout-ms must be in (0, 1000], got {args.frame_timeout_ms}",
+            file=sys.stderr,
+        )
+        return 2
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     unknown = [m for m in modes if m not in TIMING_MODES]
     if unknown or not modes:

@@ -1,13 +1,14 @@
 """The SUNTouch driver at another revision against this checkout, side by side.
 
 Usage: python bench/compare_tactile.py --before a6741ed [--rounds 5] [--duration 3]
-       [--modes low-latency] [--pacing schedule] [--realtime]
+       [--modes low-latency] [--pacing schedule] [--realtime] [--frame-timeout-ms MS]
 
-Exports ``robot/`` and ``bench/`` of ``--before`` (``git archive``) to a temporary folder
-and runs ``bench/bench_tactile.py`` there and here in turn, ``--rounds`` times each,
-alternating (before, after, before, ...) so that a host loaded by other work loads both
-alike. Each run is a fresh process with its own emulator child process; the driver and
-the emulator of a run come from the same revision. Prints every run's figures, then
+Exports ``robot/`` of ``--before`` (``git archive``) to a temporary folder beside this
+checkout's ``bench/bench_tactile.py`` (one harness for both sides) and runs it there and
+here in turn, ``--rounds`` times each, alternating (before, after, before, ...) so that
+a host loaded by other work loads both alike. Each run is a fresh process with its own
+emulator child process; the driver and the emulator of a run come from the same
+revision. Prints every run's figures, then
 per mode the medians side by side (after / before ratios) and the 1-minute load average
 over the runs. Exit status 1 when a run fails.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -26,18 +28,27 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-FIELDS = ("rate_hz", "lost_polls", "finger_limited", "sequence_gaps", "round_trip_ms_running")
+FIELDS = (
+    "rate_hz",
+    "lost_polls",
+    "timeouts",
+    "finger_limited",
+    "sequence_gaps",
+    "round_trip_ms_running",
+    "frame_timeout_ms",
+)
 
 
 def export(rev: str, into: Path) -> Path:
-    """``robot/`` and ``bench/`` of ``rev`` under ``into``."""
+    """``robot/`` of ``rev`` and this checkout's tactile bench under ``into``."""
     archive = into / "before.tar"
     subprocess.run(
-        ["git", "-C", str(ROOT), "archive", "-o", str(archive), rev, "robot", "bench"],
-        check=True,
+        ["git", "-C", str(ROOT), "archive", "-o", str(archive), rev, "robot"], check=True
     )
     with tarfile.open(archive) as tar:
         tar.extractall(into / "tree", filter="data")
+    (into / "tree" / "bench").mkdir()
+    shutil.copy(ROOT / "bench" / "bench_tactile.py", into / "tree" / "bench")
     return into / "tree"
 
 
@@ -53,6 +64,8 @@ def bench(tree: Path, args: argparse.Namespace) -> list[dict]:
         "--pacing",
         args.pacing,
     ] + (["--realtime"] if args.realtime else [])
+    if args.frame_timeout_ms is not None:
+        cmd += ["--frame-timeout-ms", str(args.frame_timeout_ms)]
     env = dict(os.environ, PYTHONPATH=str(tree))
     out = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=300)
     rows = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
@@ -69,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--modes", default="low-latency")
     ap.add_argument("--pacing", choices=("schedule", "on-answer"), default="schedule")
     ap.add_argument("--realtime", action="store_true")
+    ap.add_argument("--frame-timeout-ms", type=float, default=None)
     args = ap.parse_args(argv)
     if args.rounds < 1 or not args.duration > 0:
         print("compare_tactile: --rounds must be >= 1 and --duration > 0", file=sys.stderr)
