@@ -35,3 +35,16 @@ def test_bench_reports_rate_and_loss(capsys):
         # one poll can straddle the snapshot that opens the window
         assert result["frames"] > 0 and result["polls"] >= result["frames"] - 1
         assert result["bias_ok"] and result["bias_s"] > 0
+
+
+def test_compare_exports_the_other_revisions_driver_beside_this_bench(tmp_path):
+    spec = importlib.util.spec_from_file_location(
+        "compare_tactile", SCRIPT.with_name("compare_tactile.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    tree = module.export("HEAD", tmp_path)
+    assert (tree / "robot" / "suntouch" / "driver.py").is_file()
+    assert (tree / "bench" / "bench_tactile.py").read_text() == SCRIPT.read_text()
+    assert not (tree / "tests").exists()
+    assert module.main(["--before", "HEAD", "--rounds", "0"]) == 2
