@@ -23,9 +23,8 @@ and counted: an answer is held until the line has stayed quiet after it for
 ``tail_guard_s`` — none while every answer so far came in one piece (a count that started
 inside an earlier answer then has the rest of that answer waiting behind it at once),
 the median round trip + 0.2 ms once any answer came in pieces, at connect or later
-(``split_answers``; the guard never goes back down). The held answer is processed while
-the finger answers the next poll. What can go wrong on a USB serial link, and what the
-reader does:
+(``split_answers``; the guard never goes back down). What can go wrong on a USB serial
+link, and what the reader does:
 
 * a short read (deadline passed)   -> counted in ``timeouts`` (``partial_frames`` when
   some bytes came); the line is drained until quiet for one deadline, the late bytes
@@ -554,23 +553,24 @@ class SUNTouchDriver(Device):
     def _poll_once(self, ser: serial.Serial) -> bool:
         """One poll; True when a whole answer came (held until the line is seen quiet)."""
         held = self._check_line(ser)
+        if held is not None:
+            # (before the poll, not while the finger answers it: an emulator in this
+            # process needs the interpreter to answer, and a reader descheduled while
+            # processing would hold it)
+            self._commit(*held)
+        if self._bias_requested > self._bias_completed and not self._chain.bias_running:
+            self._chain.request_bias()
+            self._bias_started = self._bias_requested
+            self._bias_t0 = time.perf_counter()
         try:
             ser.write(POLL)
         except serial.SerialTimeoutException:
             self._stats.timeouts += 1  # the device does not take our bytes: not an unplug
             ser.reset_output_buffer()
             self._resync = True
-            if held is not None:
-                self._commit(*held)
             return False
         t0 = time.perf_counter()
         self._stats.polls += 1
-        if held is not None:  # processed while the finger answers this poll
-            self._commit(*held)
-        if self._bias_requested > self._bias_completed and not self._chain.bias_running:
-            self._chain.request_bias()
-            self._bias_started = self._bias_requested
-            self._bias_t0 = time.perf_counter()
         payload, pieces = read_by(ser, self.frame_bytes, t0 + self.frame_timeout_s)
         if len(payload) < self.frame_bytes:
             self._stats.timeouts += 1
