@@ -1,6 +1,7 @@
 """Frame rate, lost frames and bias time of the SUNTouch driver for each emulator mode.
 
 Usage: python bench/bench_tactile.py [--duration 5] [--rate 1000] [--pacing schedule]
+       [--frame-timeout-ms MS]
        [--modes low-latency,ftdi-16ms,chunked,jittered] [--baseline] [--in-process]
 
 For each emulator timing mode (robot/suntouch/emulator.py: ``low-latency`` forwards each
@@ -29,8 +30,11 @@ import multiprocessing as mp
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
 
 from robot.suntouch import SUNTouchDriver
 from robot.suntouch.emulator import TIMING_MODES, SUNTouchEmulator
@@ -64,6 +68,11 @@ def _index_gaps(frames) -> int:
     return sum(abs(b - a) != 1 for a, b in zip(ks, ks[1:], strict=False))
 
 
+def _percentile_ms(ages: list[float], q: float) -> float | None:
+    finite = [a for a in ages if np.isfinite(a)]
+    return round(1e3 * float(np.percentile(finite, q)), 3) if finite else None
+
+
 def run_mode(mode: str, args: argparse.Namespace, baseline: bool = False) -> dict:
     """Connect, bias and read over one emulator mode; the figures as a dict."""
     emu = child = parent = None
@@ -84,6 +93,8 @@ def run_mode(mode: str, args: argparse.Namespace, baseline: bool = False) -> dic
     n_buffer = int(args.duration * args.rate * 1.2) + 1000
     # the baseline: the settings before the link check (5 ms deadline, 1 s bias timeout)
     fixed = dict(frame_timeout_s=0.005, bias_timeout_s=1.0, check_link=False) if baseline else {}
+    if args.frame_timeout_ms is not None and not baseline:
+        fixed["frame_timeout_s"] = args.frame_timeout_ms / 1e3
     drv = SUNTouchDriver(
         path,
         rows=args.rows,
@@ -158,8 +169,9 @@ def run_mode(mode: str, args: argparse.Namespace, baseline: bool = False) -> dic
         "round_trip_ms_running": round(1e3 * s1.round_trip_s, 3),
         "frame_timeout_ms": round(1e3 * link.frame_timeout_s, 2),
         "warning": bool(link.warnings),
-        "latest_age_ms_p50": round(1e3 * float(np.percentile(ages, 50)), 3),
-        "latest_age_ms_p99": round(1e3 * float(np.percentile(ages, 99)), 3),
+        # (over the asks that got a frame; the others are counted in latest_unavailable)
+        "latest_age_ms_p50": _percentile_ms(ages, 50),
+        "latest_age_ms_p99": _percentile_ms(ages, 99),
         "latest_unavailable": int(np.sum(~np.isfinite(ages))),
         "emulator": "in-process"
         if args.in_process
@@ -184,6 +196,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=1000.0, help="poll rate, Hz")
     ap.add_argument("--pacing", choices=("schedule", "on-answer"), default="schedule")
     ap.add_argument(
+        "--frame-timeout-ms",
+        type=float,
+        default=None,
+        help="fix the frame deadline (default: derived from the round trip at connect, "
+        "which on a loaded host varies from run to run)",
+    )
+    ap.add_argument(
         "--modes", default=DEFAULT_MODES, help=f"comma-separated, of {', '.join(TIMING_MODES)}"
     )
     ap.add_argument("--rows", type=int, default=6)
@@ -202,6 +221,12 @@ def main(argv: list[str] | None = None) -> int:
         "CPU); needs the privilege, ignored without it",
     )
     args = ap.parse_args(argv)
+    if args.frame_timeout_ms is not None and not 0 < args.frame_timeout_ms <= 1000:
+        print(
+            f"bench_tactile: --frame-timeout-ms must be in (0, 1000], got {args.frame_timeout_ms}",
+            file=sys.stderr,
+        )
+        return 2
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     unknown = [m for m in modes if m not in TIMING_MODES]
     if unknown or not modes:

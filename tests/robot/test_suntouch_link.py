@@ -156,6 +156,25 @@ def test_a_finger_slower_than_the_schedule_is_not_counted_as_lost(escaped):
     assert s.lost_polls == s.skipped_polls + s.timeouts + s.garbage + s.errors
 
 
+@pytest.mark.parametrize(
+    ("finger_round_trip_s", "took_s", "now", "next_slot", "finger_limited"),
+    [
+        (0.0006, 0.0025, 0.0025, 0.001, 0),  # host hiccup, finger keeps up: catch up
+        (0.0006, 0.0005, 0.0025, 0.001, 0),  # the loop (not a poll) late: catch up
+        (0.0020, 0.0025, 0.0025, 0.002, 1),  # the finger's pace: re-anchored, not lost
+        (float("inf"), 0.0025, 0.0025, 0.002, 1),  # pace unknown yet: the finger's
+        (0.0006, 0.0305, 0.0305, 0.030, 29),  # 29 slots behind: past catching up
+    ],
+)
+def test_the_schedule_catches_up_a_host_hiccup_but_follows_a_slow_finger(
+    finger_round_trip_s, took_s, now, next_slot, finger_limited
+):
+    drv = SUNTouchDriver("/dev/null", rate_hz=1000.0)  # (pacing only: never connected)
+    drv._round_trip_s = finger_round_trip_s
+    assert drv._next_slot(0.0, now, took_s, whole=True) == pytest.approx(next_slot)
+    assert drv.stats().finger_limited == finger_limited and drv.stats().skipped_polls == 0
+
+
 def test_on_answer_pacing_polls_as_soon_as_the_answer_is_in(escaped):
     with (
         SUNTouchEmulator(source=_script(3000), timing="jittered") as emu,
@@ -203,6 +222,39 @@ def test_the_tail_guard_is_longer_for_answers_in_pieces():
     with SUNTouchEmulator(timing="chunked") as emu, SUNTouchDriver(emu.path) as drv:
         pieces = drv.link.tail_guard_s
     assert one_piece < 0.001 <= pieces  # 8-byte pieces 0.5 ms apart: a round trip ~1.6 ms
+
+
+def test_answers_in_one_piece_need_no_guard_and_the_first_split_one_raises_it(caplog, escaped):
+    # an adapter that forwarded whole answers at connect starts forwarding pieces (as an
+    # FTDI chip does when an answer straddles its latency timer's tick)
+    with (
+        SUNTouchEmulator(source=_script(3000), timing="low-latency") as emu,
+        SUNTouchDriver(emu.path) as drv,
+    ):
+        assert drv.link.tail_guard_s == 0.0 and drv.tail_guard_s == 0.0
+        drv.wait_bias()
+        assert drv.stats().split_answers == 0
+        emu.timing = timing_mode("chunked")
+        with caplog.at_level(logging.WARNING, logger="robot.suntouch.driver"):
+            _wait(lambda: drv.stats().split_answers >= 5)
+        guard, s = drv.tail_guard_s, drv.stats()
+        n0 = s.frames
+        _wait(lambda: drv.stats().frames > n0 + 20)
+        ks = [_index(f) for f in drv.frames_since(-1.0)]  # exact maps only
+    # at least the round trip of an answer in three pieces 0.5 ms apart (+ 0.2 ms)
+    assert guard > 0.0012
+    assert drv.link.tail_guard_s == 0.0  # what connect found stays on record
+    assert sum("came in pieces" in r.getMessage() for r in caplog.records) == 1
+    assert all(b > a for a, b in zip(ks, ks[1:], strict=False))
+
+
+def test_a_fixed_guard_stays_when_answers_come_in_pieces(escaped):
+    with (
+        SUNTouchEmulator(timing="chunked") as emu,
+        SUNTouchDriver(emu.path, tail_guard_s=0.0001) as drv,
+    ):
+        _wait(lambda: drv.stats().split_answers >= 3)
+        assert drv.tail_guard_s == drv.link.tail_guard_s == 0.0001
 
 
 def test_pieces_within_the_derived_deadline_are_joined(escaped):
