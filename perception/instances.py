@@ -41,6 +41,7 @@ class InstanceParams:
     max_width_ratio: float = 1.6
     ambiguity_ratio: float = 1.5  # a rival link within this factor of the best: undecided
     border_px: float = 3.0  # ends this close to the image border leave the image
+    tip_inset_radii: float = 0.5  # a free tip ends where the cable is this thin (radii)
     min_cluster_px: int = 150  # paper mode: HDBSCAN clusters smaller than this are dropped
     cluster_max_samples: int = 1000
     seed: int = 0
@@ -122,6 +123,8 @@ def separate_instances(
                 & (chain[:, 1] <= h - 1)
             )
             chain, flags = chain[inside], flags[inside]  # tips extended past the border
+            if mode == "default":
+                chain, flags = _clip_tips(chain, flags, part, r, p)
             if (
                 chain.shape[0] >= 2
                 and np.linalg.norm(np.diff(chain, axis=0), axis=1).sum() >= min_len
@@ -132,6 +135,39 @@ def separate_instances(
             crossings.append(trace.crossings)
     cross = np.vstack(crossings) if crossings else np.zeros((0, 2))
     return CableInstances(lines, bridged, radius, cross, skel_all)
+
+
+def _clip_tips(
+    chain: np.ndarray, flags: np.ndarray, mask: np.ndarray, r: float, p: InstanceParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cut each end of a chain back to where the cable is at least
+    ``tip_inset_radii`` radii from the background (the tracer extends a free end
+    straight on through a tip's fork, and overshoots a cut, square tip); ends at the
+    image border are kept (the cable goes on out of the image)."""
+    h, w = mask.shape
+    keep = np.ones(chain.shape[0], dtype=bool)
+    reach = int(np.ceil(3.0 * r)) + 4  # the extension and a fork's junction, at most
+    for at_start in (True, False):
+        idx = np.arange(min(reach, chain.shape[0]))
+        if not at_start:
+            idx = chain.shape[0] - 1 - idx
+        tip = chain[idx[0]]
+        if (
+            tip[0] < p.border_px
+            or tip[1] < p.border_px
+            or tip[0] > w - 1 - p.border_px
+            or tip[1] > h - 1 - p.border_px
+        ):
+            continue
+        uv = np.rint(chain[idx]).astype(int)
+        u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+        thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2)
+        ok = thick >= p.tip_inset_radii * r
+        first = int(np.argmax(ok)) if ok.any() else 0  # the first sample thick enough
+        keep[idx[:first]] = False
+    if keep.sum() < 2:
+        return chain, flags
+    return chain[keep], flags[keep]
 
 
 def _end(line: np.ndarray, last: bool, span_px: float) -> tuple[np.ndarray, np.ndarray]:

@@ -144,6 +144,21 @@ def test_centrelines_stay_inside_the_image():
     assert line[:, 0].max() <= W - 1 and line[:, 1].max() <= H - 1
 
 
+def test_a_cut_tip_ends_inside_the_cable():
+    """A cable cut square (the skeleton forks into the corners there) ends on its
+    centreline inside the mask, within one radius of the cut, never past it."""
+    mask = np.zeros((H, W), bool)
+    mask[230:251, 100:501] = True  # 21 px wide, cut square at u = 100 and u = 500
+    inst = separate_instances(mask)
+    assert len(inst) == 1
+    line, r = inst.centerlines_px[0], inst.radius_px
+    uv = np.rint(line).astype(int)
+    assert mask[uv[:, 1], uv[:, 0]].all()
+    assert np.abs(line[:, 1] - 240.0).max() < 1.0
+    assert 100.0 < line[:, 0].min() < 100.0 + r
+    assert 500.0 - r < line[:, 0].max() < 500.0
+
+
 def test_empty_and_bad_masks():
     assert len(separate_instances(np.zeros((50, 60), bool))) == 0
     with pytest.raises(ValueError, match="2-D"):
