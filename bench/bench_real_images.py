@@ -10,9 +10,12 @@ time (wall and CPU of this process). One table per split, then all splits.
     python bench/bench_real_images.py [--methods 2d-default pipeline-default]
         [--splits S1 S2 S3] [--limit N] [--overlays DIR] [--csv FILE]
 
-``vis prec``: the precision leaving out the samples the method says pass under another
-cable at a crossing (the labels hold the visible cable only; the 2-D method decides
-over/under from colour, :func:`perception.instances.crossing_layers`).
+``prec`` is the plain precision (every output sample counts); ``seen prec`` is the
+precision on the samples the method says it sees, leaving out those it infers pass
+under another cable at a crossing (``visible`` False in ``perceive``'s JSON; decided
+from colour, :func:`perception.instances.crossing_layers`). The labels hold only the
+cable on top at a crossing, so the lower cable's samples there are off its label
+skeleton even where they are right. Both are reported, per split.
 
 Methods: ``2d-<mode>`` is :func:`perception.pipeline.centerlines_from_mask` (mask + rgb
 → instances → ordered centrelines in pixels, what ``perceive --rgb --mask`` runs);
@@ -187,7 +190,7 @@ def main() -> int:
     hdr = (
         f"{'split':5s} {'method':18s} {'n':>4s} {'count ok%':>9s} {'cov med%':>8s} "
         f"{'cov mean%':>9s} {'prec med%':>9s} {'prec mean%':>10s} {'ms med':>7s} "
-        f"{'cpu med':>7s} {'vis prec med%':>13s}"
+        f"{'cpu med':>7s} {'seen prec med%':>14s}"
     )
     for split in [*args.splits, "all"]:
         print(f"\n{hdr}" if split == args.splits[0] else "", end="")
@@ -201,7 +204,7 @@ def main() -> int:
                 f"{100 * np.median(a[:, 1]):8.2f} {100 * a[:, 1].mean():9.2f} "
                 f"{100 * np.median(a[:, 2]):9.2f} {100 * a[:, 2].mean():10.2f} "
                 f"{np.median(a[:, 3]):7.1f} {np.median(a[:, 4]):7.1f} "
-                f"{100 * np.median(a[:, 5]):13.2f}",
+                f"{100 * np.median(a[:, 5]):14.2f}",
                 end="",
             )
     print()

@@ -558,6 +558,7 @@ class CenterlineResult:
     timings_ms: dict[str, float]
     message: str = ""
     under: list[np.ndarray] | None = None  # per chain: samples under another cable
+    # (None: over/under not decided, without rgb or without ``layers``)
 
     @property
     def centerlines_px(self) -> list[np.ndarray]:
@@ -575,6 +576,19 @@ class CenterlineResult:
         return np.concatenate(
             [self.under[k] if k >= 0 else self.under[~k][::-1] for k in self.groups[cable]]
         )
+
+    def visible_px(self, cable: int) -> np.ndarray:
+        """Per sample of ``centerlines_px[cable]``: seen (True), or inferred where the
+        cable passes under another one (False). Samples across a crossing whose
+        over/under could not be decided (strands of one colour) count as seen."""
+        return ~self.under_px(cable)
+
+    def hidden_spans(self, cable: int) -> list[tuple[int, int]]:
+        """``(start, stop)`` sample ranges (stop exclusive) of ``centerlines_px[cable]``
+        inferred under another cable, in order along it."""
+        f = np.concatenate([[False], self.under_px(cable), [False]]).astype(np.int8)
+        edges = np.flatnonzero(np.diff(f))
+        return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
     def segments_px(self, cable: int) -> list[np.ndarray]:
         """The visible pieces of one cable, in order (consecutive ones face a gap)."""

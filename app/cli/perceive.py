@@ -19,8 +19,15 @@
 Output JSON (stdout, or ``--out``)::
 
   {"cables": [{"centerline_px": [[u, v], ...], "centerline_m": [[x, y, z], ...] | null,
-               "endpoints_px": [[u, v], [u, v]], "segments": N, "gaps": N}],
+               "endpoints_px": [[u, v], [u, v]], "segments": N, "gaps": N
+               [, "visible": [bool, ...], "hidden_spans": [[start, stop], ...]]}],
    "timings_ms": {stage: ms}, "message": "" | "no cable found"}
+
+The 2-D path adds, per cable, ``visible`` (one per ``centerline_px`` sample: False
+where the cable is inferred to pass under another one at a crossing, decided from
+the colours there, :func:`perception.instances.crossing_layers`; a crossing of two
+strands of one colour stays undecided and counts as seen) and ``hidden_spans``
+(those samples as ``[start, stop)`` index ranges).
 
 Exit status 0 (also when no cable is found: the JSON says so), 1 when the
 pipeline fails, 2 for bad input (the file, folder or key is named; missing
@@ -271,7 +278,7 @@ def perceive_2d(args: argparse.Namespace, rgb: np.ndarray, mask: np.ndarray | No
                 return 2
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            res = centerlines_from_mask(rgb, mask, mode=args.mode)
+            res = centerlines_from_mask(rgb, mask, mode=args.mode, layers=True)
         for wmsg in caught:
             print(f"cabletouch perceive: warning: {wmsg.message}", file=sys.stderr)
     except ValueError as err:
@@ -291,6 +298,8 @@ def perceive_2d(args: argparse.Namespace, rgb: np.ndarray, mask: np.ndarray | No
             {
                 "centerline_px": np.round(line, 2).tolist(),
                 "centerline_m": None,
+                "visible": res.visible_px(i).tolist(),
+                "hidden_spans": [list(span) for span in res.hidden_spans(i)],
                 "endpoints_px": np.round(line[[0, -1]], 2).tolist(),
                 "segments": len(segs),
                 "gaps": len(segs) - 1,

@@ -174,3 +174,37 @@ def test_perceive_foundation_backend_with_missing_models_exits_2(files, tmp_path
     assert rc == 2
     err = capsys.readouterr().err
     assert str(tmp_path) in err and "vision_encoder.onnx" in err
+
+
+def test_perceive_2d_says_which_samples_are_seen(tmp_path, capsys):
+    """A red cable under a blue one: the JSON flags the red one's samples across the
+    crossing as not visible (``visible`` per sample, ``hidden_spans``), the blue one's
+    all visible."""
+    s = np.linspace(-200.0, 200.0, 300)[:, None]
+    centre = np.array([320.0, 240.0])
+    red = centre + s * np.array([1.0, 0.0])
+    blue = centre + s * np.array([np.cos(np.pi / 3), np.sin(np.pi / 3)])
+    rgb = np.full((480, 640, 3), 20, np.uint8)
+    mask = np.zeros((480, 640), np.uint8)
+    for c, col in ((red, (200, 40, 30)), (blue, (30, 60, 210))):
+        pts = np.rint(c).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(rgb, [pts], False, col, 9)
+        cv2.polylines(mask, [pts], False, 255, 9)
+    cv2.imwrite(str(tmp_path / "rgb.png"), rgb[..., ::-1])
+    cv2.imwrite(str(tmp_path / "mask.png"), mask)
+    rc = main(["--rgb", str(tmp_path / "rgb.png"), "--mask", str(tmp_path / "mask.png")])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["cables"]) == 2
+    flat = {}
+    for cable in doc["cables"]:
+        px = np.array(cable["centerline_px"])
+        assert len(cable["visible"]) == len(px)
+        is_red = np.abs(px[:, 1] - 240.0).max() < 3.0
+        flat["red" if is_red else "blue"] = (px, np.array(cable["visible"]), cable)
+    px, visible, cable = flat["red"]
+    assert len(cable["hidden_spans"]) == 1
+    a, b = cable["hidden_spans"][0]
+    assert not visible[a:b].any() and visible[:a].all() and visible[b:].all()
+    assert np.abs(px[a:b, 0] - 320.0).max() < 15.0
+    assert flat["blue"][1].all() and flat["blue"][2]["hidden_spans"] == []

@@ -189,3 +189,40 @@ def test_real_photos_every_cable_separated(name):
     s = score_instances(res.centerlines_px, truths, tol_px=3.0)
     assert s.count_right, (s.n_pred, s.n_true)
     assert s.coverage >= 0.97 and s.precision >= 0.95, (s.coverage, s.precision)
+
+
+def _two_colour_crossing() -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """A red cable under a blue one, crossing at 60 degrees at (320, 240): rgb, mask and
+    the two true curves (red first)."""
+    red = _cable(np.array([320.0, 240.0]), 0.0, 0.0)
+    blue = _cable(np.array([320.0, 240.0]), np.deg2rad(60.0), 0.0, half=200.0)
+    rgb = np.full((H, W, 3), 20, np.uint8)
+    for c, col in ((red, (200, 40, 30)), (blue, (30, 60, 210))):  # blue drawn on top
+        pts = np.rint(c).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(rgb, [pts], False, col, WIDTH_PX, cv2.LINE_AA)
+    return rgb, _draw([red, blue]), [red, blue]
+
+
+def test_the_cable_under_a_crossing_is_flagged_hidden_there_only():
+    """Two cables of different colours crossing: the lower one's samples across the
+    crossing (about the upper one's width) are not visible, the upper one is seen
+    throughout."""
+    rgb, mask, (red, blue) = _two_colour_crossing()
+    res = centerlines_from_mask(rgb, mask, layers=True)
+    truths = [np.rint(c).astype(int) for c in (red, blue)]
+    s = score_instances(res.centerlines_px, truths, tol_px=3.0)
+    assert s.count_right and s.precision > 0.98
+    by_truth = {t: i for i, t in s.matches}
+    line_red, line_blue = (res.centerlines_px[by_truth[t]] for t in (0, 1))
+    assert res.visible_px(by_truth[1]).all()
+    spans = res.hidden_spans(by_truth[0])
+    assert len(spans) == 1
+    a, b = spans[0]
+    hidden = line_red[a:b]
+    assert np.linalg.norm(hidden - [320.0, 240.0], axis=1).max() < 2.0 * WIDTH_PX
+    hidden_len = np.linalg.norm(np.diff(hidden, axis=0), axis=1).sum()
+    assert WIDTH_PX / 2 < hidden_len < 4 * WIDTH_PX, hidden_len
+    assert (~res.visible_px(by_truth[0])).sum() == b - a
+    assert len(line_blue) == len(res.visible_px(by_truth[1]))
+    plain = centerlines_from_mask(rgb, mask)  # without layers: every sample seen
+    assert all(plain.visible_px(i).all() for i in range(len(plain.centerlines_px)))
