@@ -11,20 +11,27 @@ traced on its own.
 Chains shorter than ``min_length_radii`` cable radii (skeleton specks, a spur
 left over at a fork) are dropped. A gap between two chains (an occluder) is
 bridged only on evidence (:func:`link_across_gaps`: the ends face each other,
-the cable is as wide and of the same colour on both sides, the bridge crosses
-no visible cable, and no other end is about as good); an undecided gap stays
-two open ends, for the tactile exploration to resolve.
+each end's own arc carried across the gap reaches the other end (curvature
+continuity, :mod:`perception.gap_curvature`), the cable is as wide and of the
+same colour on both sides, the bridge crosses no visible cable, and no other end
+is about as good); an undecided gap stays two open ends, for the tactile
+exploration to resolve.
+
+A free tip is cut back to where the cable is half a radius thick (the tracer
+extends a skeleton's end straight on to the tip, which overshoots a square cut).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 
 from perception.clustering import cluster_cables, same_colour
+from perception.gap_curvature import arc_residuals_rad, end_shape
 from perception.skeleton import radius_px, skeletonize
 from perception.skeleton_graph import trace_skeleton
 
@@ -40,6 +47,8 @@ class InstanceParams:
     max_gap_angle_rad: float = np.deg2rad(60.0)  # each end's direction vs the chord
     max_width_ratio: float = 1.6
     ambiguity_ratio: float = 1.5  # a rival link within this factor of the best: undecided
+    max_arc_residual_rad: float = 0.3  # an end's own arc, carried across, misses the other
+    use_curvature: bool = True  # False: plain angles to the chord (direction alone)
     border_px: float = 3.0  # ends this close to the image border leave the image
     tip_inset_radii: float = 0.5  # a free tip ends where the cable is this thin (radii)
     min_cluster_px: int = 150  # paper mode: HDBSCAN clusters smaller than this are dropped
@@ -220,8 +229,18 @@ def _lab_at(rgb: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(px, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64)
 
 
-# a free chain end: (chain, is last, tip (u, v), direction out, half-width px, Lab colour)
-_End = tuple[int, bool, np.ndarray, np.ndarray, float, np.ndarray | None]
+class _End(NamedTuple):
+    """A free chain end and the evidence about it (pixels)."""
+
+    chain: int
+    last: bool  # the chain's last sample (else its first)
+    tip: np.ndarray  # (u, v)
+    direction: np.ndarray  # unit, out of the chain, over the end's span
+    half_width: float
+    colour: np.ndarray | None  # mean Lab just behind the tip
+    shape: tuple[np.ndarray, np.ndarray, float] | None  # tip on the fit, tangent, curvature
+
+
 _EndKey = tuple[int, bool]  # (chain, is last)
 _Candidate = tuple[float, int, int]  # (cost, end a, end b), a < b
 
@@ -263,7 +282,11 @@ def link_across_gaps(
 
     Two free ends (not at the image border) are linked when they are at most
     ``max_gap_radii`` radii apart, both face the chord within
-    ``max_gap_angle_rad``, the mask is as wide (``max_width_ratio``) and, with
+    ``max_gap_angle_rad``, each end's own circle (tangent and curvature of its last
+    few pixels) carried across the gap misses the other end by at most
+    ``max_arc_residual_rad`` (the residuals replace the plain angles in the cost:
+    a bending cable's true continuation is not straight ahead), the mask is as wide
+    (``max_width_ratio``) and, with
     ``rgb``, of one colour (:func:`perception.clustering.same_colour`) on both
     sides, the straight bridge crosses no cable pixel, and no rival link for
     either end costs less than ``ambiguity_ratio`` times as much. Returns the
@@ -273,22 +296,31 @@ def link_across_gaps(
     mask = _check_mask(cable_mask)
     n = len(inst.centerlines_px)
     r = max(inst.radius_px, 1.0)
-    ends = _free_ends(inst.centerlines_px, mask, None if rgb is None else np.asarray(rgb), r, p)
+    ends = _free_ends(
+        inst.centerlines_px, inst.bridged, mask, None if rgb is None else np.asarray(rgb), r, p
+    )
     cands = _gap_candidates(ends, mask, r, p)
     link = _choose_links(cands, ends, n, p)
     return _walk_groups(link, n)
 
 
 def _free_ends(
-    lines: list[np.ndarray], mask: np.ndarray, rgb: np.ndarray | None, r: float, p: InstanceParams
+    lines: list[np.ndarray],
+    bridged: list[np.ndarray],
+    mask: np.ndarray,
+    rgb: np.ndarray | None,
+    r: float,
+    p: InstanceParams,
 ) -> list[_End]:
     """The chains' ends away from the image border, with the half-width and (with
-    ``rgb``) the colour of the mask just behind each tip."""
+    ``rgb``) the colour of the mask just behind each tip, and the tangent and
+    curvature of the skeleton's last ``span`` (the straight extension to the tip left
+    out of the fit)."""
     h, w = mask.shape
     span = 4.0 * r + 6.0
     pad = int(np.ceil(3 * r)) + 2
     ends: list[_End] = []
-    for k, line in enumerate(lines):
+    for k, (line, flags) in enumerate(zip(lines, bridged, strict=True)):
         for last in (False, True):
             tip, d = _end(line, last, span)
             if (
@@ -302,7 +334,9 @@ def _free_ends(
             v, u = _behind(mask, tip, d, span)
             wid = _half_width_at(mask, v, u, pad)
             col = _lab_at(rgb, v, u).mean(axis=0) if rgb is not None and v.size else None
-            ends.append((k, last, tip, d, float(np.median(wid)) if wid.size else r, col))
+            half = float(np.median(wid)) if wid.size else r
+            shape = end_shape(line, last, span + 3.0 * r, measured=~flags, skip_px=3.0 * r)
+            ends.append(_End(k, last, tip, d, half, col, shape))
     return ends
 
 
@@ -310,7 +344,8 @@ def _gap_candidates(
     ends: list[_End], mask: np.ndarray, r: float, p: InstanceParams
 ) -> list[_Candidate]:
     """Every pair of ends of different chains that may bridge a gap, cheapest first
-    (cost: the gap's length times one plus both ends' angles to the chord)."""
+    (cost: the gap's length times one plus both ends' angles to the chord, corrected
+    for each end's own curvature where it is measured)."""
     cands: list[_Candidate] = []
     for a in range(len(ends)):
         for b in range(a + 1, len(ends)):
@@ -325,9 +360,12 @@ def _gap_cost(
     end_a: _End, end_b: _End, mask: np.ndarray, r: float, p: InstanceParams
 ) -> float | None:
     """The cost of bridging ends a and b, or None where the evidence forbids it (too
-    far, not facing, of other width or colour, or the bridge crosses a visible cable)."""
-    ka, _, pa, da, wa, ca = end_a
-    kb, _, pb, db, wb, cb = end_b
+    far, not facing, of other width or colour, an end's own arc missing the other end
+    by more than ``max_arc_residual_rad`` (curvature continuity,
+    :func:`perception.gap_curvature.arc_residuals_rad`), or the bridge crosses a
+    visible cable)."""
+    ka, _, pa, da, wa, ca, sa = end_a
+    kb, _, pb, db, wb, cb, sb = end_b
     if ka == kb:
         return None
     chord = pb - pa
@@ -341,6 +379,10 @@ def _gap_cost(
         return None
     if ca is not None and cb is not None and not same_colour(ca, cb):
         return None
+    if sa is not None and sb is not None and p.use_curvature:
+        ta, tb = arc_residuals_rad(*sa, *sb)
+        if max(ta, tb) > p.max_arc_residual_rad:
+            return None
     if _bridge_crosses_cable(mask, pa, chord, dist, r):
         return None
     return dist * (1.0 + ta + tb)

@@ -11,7 +11,12 @@ from hypothesis import strategies as st
 
 from app.datasets import find_dataset, load_mbest_photo
 from perception.instance_metrics import score_instances
-from perception.instances import CableInstances, link_across_gaps, separate_instances
+from perception.instances import (
+    CableInstances,
+    InstanceParams,
+    link_across_gaps,
+    separate_instances,
+)
 from perception.pipeline import centerlines_from_mask
 from perception.skeleton import skeletonize
 
@@ -226,3 +231,66 @@ def test_the_cable_under_a_crossing_is_flagged_hidden_there_only():
     assert len(line_blue) == len(res.visible_px(by_truth[1]))
     plain = centerlines_from_mask(rgb, mask)  # without layers: every sample seen
     assert all(plain.visible_px(i).all() for i in range(len(plain.centerlines_px)))
+
+
+def _arc(centre_tip: np.ndarray, radius: float, th0: float, th1: float) -> np.ndarray:
+    """An arc leaving ``centre_tip`` along +u at th = 0 and turning towards +v."""
+    th = np.linspace(th0, th1, 400)
+    return centre_tip + radius * np.column_stack([np.sin(th), 1.0 - np.cos(th)])
+
+
+def _gap_scene(curves: list[np.ndarray], band: tuple[int, int]) -> np.ndarray:
+    mask = _draw(curves)
+    mask[:, band[0] : band[1]] = False  # an occluder
+    return mask
+
+
+def _linked_pairs(groups: list[list[int]]) -> set[frozenset[int]]:
+    return {frozenset(k if k >= 0 else ~k for k in g) for g in groups if len(g) > 1}
+
+
+def _chain_near(inst: CableInstances, point: tuple[float, float]) -> int:
+    return int(np.argmin([np.linalg.norm(c - point, axis=1).min() for c in inst.centerlines_px]))
+
+
+def test_curvature_continuity_decides_a_gap_that_direction_alone_pairs_wrongly():
+    """A cable bending (radius 70 px) under an occluder 50 px wide comes out 21 px
+    lower, heading down; a straight cable ends at the occluder's far edge right on the
+    bending cable's tangent. By direction alone the straight one is the better
+    continuation (it faces the bending end head-on; the true one is about 40 degrees
+    off at each end); the bending end's own arc misses the straight end by about
+    50 px / 70 px / 2 = 0.36 rad and reaches its true continuation: that is linked."""
+    tip = np.array([300.0, 200.0])
+    bending = _arc(tip, 70.0, -1.3, 2.3)
+    straight = np.column_stack([np.linspace(300.0, 630.0, 300), np.full(300, 200.0)])
+    mask = _gap_scene([bending, straight], (300, 350))
+    inst = separate_instances(mask)
+    assert len(inst) == 3
+    left = _chain_near(inst, (290.0, 200.0))
+    right = _chain_near(inst, (365.0, 235.0))
+    other = _chain_near(inst, (450.0, 200.0))
+    assert len({left, right, other}) == 3
+    direction_only = InstanceParams(use_curvature=False)
+    assert _linked_pairs(link_across_gaps(inst, mask, params=direction_only)) == {
+        frozenset({left, other})
+    }
+    assert _linked_pairs(link_across_gaps(inst, mask)) == {frozenset({left, right})}
+
+
+def test_a_gap_neither_direction_nor_curvature_decides_stays_open():
+    """A straight end facing two straight ends in mirror image (10 degrees either side
+    of its line, beyond an occluder 45 px wide), each as good by direction and by
+    curvature: no link, three open ends for the pad."""
+    a = np.column_stack([np.linspace(100.0, 300.0, 200), np.full(200, 240.0)])
+    s = np.linspace(0.0, 200.0, 200)[:, None]
+    ang = np.deg2rad(10.0)
+    up = np.array([345.0, 240.0 - 45.0 * np.tan(ang)]) + s * [np.cos(ang), -np.sin(ang)]
+    down = np.array([345.0, 240.0 + 45.0 * np.tan(ang)]) + s * [np.cos(ang), np.sin(ang)]
+    mask = _gap_scene([a, up, down], (300, 345))
+    inst = separate_instances(mask)
+    assert len(inst) == 3
+    for params in (InstanceParams(), InstanceParams(use_curvature=False)):
+        assert _linked_pairs(link_across_gaps(inst, mask, params=params)) == set()
+    one = _gap_scene([a, up], (300, 345))  # with one of them only: linked
+    inst1 = separate_instances(one)
+    assert len(_linked_pairs(link_across_gaps(inst1, one))) == 1
