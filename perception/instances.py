@@ -361,7 +361,7 @@ def _gap_cost(
 ) -> float | None:
     """The cost of bridging ends a and b, or None where the evidence forbids it (too
     far, not facing, of other width or colour, an end's own arc missing the other end
-    by more than ``max_arc_residual_rad`` (curvature continuity,
+    by more than ``max_arc_residual_rad`` and by more than a radius (curvature continuity,
     :func:`perception.gap_curvature.arc_residuals_rad`), or the bridge crosses a
     visible cable)."""
     ka, _, pa, da, wa, ca, sa = end_a
@@ -381,7 +381,9 @@ def _gap_cost(
         return None
     if sa is not None and sb is not None and p.use_curvature:
         ta, tb = arc_residuals_rad(*sa, *sb)
-        if max(ta, tb) > p.max_arc_residual_rad:
+        # refused only when the arc misses by a wide angle *and* by more than a radius
+        # across (over a short gap a pixel of skeleton noise is a wide angle)
+        if max(ta, tb) > p.max_arc_residual_rad and dist * np.sin(max(ta, tb)) > r:
             return None
     if _bridge_crosses_cable(mask, pa, chord, dist, r):
         return None
