@@ -185,15 +185,20 @@ PHOTOS = ["S1/img0", "S1/img5", "S2/img0", "S2/img5", "S3/img0", "S3/img5"]
 )
 @pytest.mark.parametrize("name", PHOTOS)
 def test_real_photos_every_cable_separated(name):
-    """Real photos, given the true union mask: every cable separated, >= 97 % of each
-    labelled skeleton covered and >= 95 % of the output on the right cable (3 px)."""
+    """Real photos, given the true union mask: every cable separated, >= 98.5 % of each
+    labelled skeleton covered, >= 97.8 % of the output on the right cable (3 px), and
+    >= 99.5 % of the samples the method says it sees (the labels hold only the cable on
+    top at a crossing: the lower one's samples there are off its label)."""
     split, stem = name.split("/")
     photo = load_mbest_photo(DATASET / split / f"{stem}.jpg")
     truths = [np.column_stack(np.nonzero(skeletonize(m))[::-1]) for m in photo.cable_masks()]
-    res = centerlines_from_mask(photo.rgb, photo.union_mask)
+    res = centerlines_from_mask(photo.rgb, photo.union_mask, layers=True)
     s = score_instances(res.centerlines_px, truths, tol_px=3.0)
     assert s.count_right, (s.n_pred, s.n_true)
-    assert s.coverage >= 0.97 and s.precision >= 0.95, (s.coverage, s.precision)
+    assert s.coverage >= 0.985 and s.precision >= 0.978, (s.coverage, s.precision)
+    under = [~res.visible_px(i) for i in range(len(res.centerlines_px))]
+    seen = score_instances(res.centerlines_px, truths, 3.0, under).precision
+    assert seen >= 0.995, seen
 
 
 def _two_colour_crossing() -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
