@@ -477,7 +477,10 @@ def crossing_layers(
     crossing's centre show the strand on top, so the strand whose own colour
     (Lab, on its skeleton pixels within three radii of the crossing) is farther
     from the centre's colour by more than ``min_delta_e`` is the one beneath.
-    Strands of one colour stay undecided (no sample flagged). Returns one bool
+    Strands of one colour stay undecided (no sample flagged). Only the lower
+    strand's samples within the upper one's half-width (plus half a pixel) of its
+    centreline are flagged: the bridge across the crossing starts a little before
+    the upper cable's edge, where the lower one is still seen. Returns one bool
     array per centreline.
     """
     img = np.asarray(rgb)
@@ -525,6 +528,10 @@ def crossing_layers(
         de_i, de_j = np.linalg.norm(ci - centre), np.linalg.norm(cj - centre)
         if abs(de_i - de_j) < min_delta_e:
             continue
-        k, a, b, _ = runs[j] if de_i < de_j else runs[i]
-        under[k][a:b] = True
+        lower, upper = (runs[j], runs[i]) if de_i < de_j else (runs[i], runs[j])
+        k, a, b, _ = lower
+        top = inst.centerlines_px[upper[0]]
+        top = top[max(0, upper[1] - reach) : upper[2] + reach]  # the upper strand there
+        gap = np.linalg.norm(inst.centerlines_px[k][a:b, None] - top[None], axis=2).min(axis=1)
+        under[k][a:b] = gap <= r + 0.5  # under the upper cable's width, not beside it
     return under

@@ -214,9 +214,9 @@ def _two_colour_crossing() -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
 
 
 def test_the_cable_under_a_crossing_is_flagged_hidden_there_only():
-    """Two cables of different colours crossing: the lower one's samples across the
-    crossing (about the upper one's width) are not visible, the upper one is seen
-    throughout."""
+    """Two cables of different colours crossing: the lower one's samples under the
+    upper one (about the upper one's width along it) are not visible, the upper one is
+    seen throughout."""
     rgb, mask, (red, blue) = _two_colour_crossing()
     res = centerlines_from_mask(rgb, mask, layers=True)
     truths = [np.rint(c).astype(int) for c in (red, blue)]
@@ -231,7 +231,8 @@ def test_the_cable_under_a_crossing_is_flagged_hidden_there_only():
     hidden = line_red[a:b]
     assert np.linalg.norm(hidden - [320.0, 240.0], axis=1).max() < 2.0 * WIDTH_PX
     hidden_len = np.linalg.norm(np.diff(hidden, axis=0), axis=1).sum()
-    assert WIDTH_PX / 2 < hidden_len < 4 * WIDTH_PX, hidden_len
+    under_width = WIDTH_PX / np.sin(np.deg2rad(60.0))  # the upper cable's width, along red
+    assert 0.8 * under_width < hidden_len < 1.8 * under_width, hidden_len
     assert (~res.visible_px(by_truth[0])).sum() == b - a
     assert len(line_blue) == len(res.visible_px(by_truth[1]))
     plain = centerlines_from_mask(rgb, mask)  # without layers: every sample seen
