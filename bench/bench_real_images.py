@@ -15,7 +15,8 @@ precision on the samples the method says it sees, leaving out those it infers pa
 under another cable at a crossing (``visible`` False in ``perceive``'s JSON; decided
 from colour, :func:`perception.instances.crossing_layers`). The labels hold only the
 cable on top at a crossing, so the lower cable's samples there are off its label
-skeleton even where they are right. Both are reported, per split.
+skeleton even where they are right. Both are reported, per split, and after the tables
+the share of the off samples that lie on another cable's label pixel.
 
 Methods: ``2d-<mode>`` is :func:`perception.pipeline.centerlines_from_mask` (mask + rgb
 → instances → ordered centrelines in pixels, what ``perceive --rgb --mask`` runs);
@@ -46,7 +47,7 @@ from app.datasets import (  # noqa: E402
     load_mbest_photo,
     mbest_photos,
 )
-from perception.instance_metrics import score_instances  # noqa: E402
+from perception.instance_metrics import densify, score_instances  # noqa: E402
 from perception.skeleton import skeletonize  # noqa: E402
 
 Method = Callable[[np.ndarray, np.ndarray], list[np.ndarray]]
@@ -92,6 +93,31 @@ def make_method(name: str) -> Method:
     if kind == "2d":
         return twod_method(mode)
     raise SystemExit(f"unknown method {name!r} (pipeline-<mode> or 2d-<mode>)")
+
+
+def off_samples(
+    lines: list[np.ndarray],
+    truths: list[np.ndarray],
+    labels: np.ndarray,
+    label_ids: list[int],
+    matches: list[tuple[int, int]],
+    tol: float,
+) -> tuple[int, int]:
+    """Samples (1 px apart) farther than ``tol`` from their matched cable, and how many of
+    them lie on another cable's label pixel (under it: the labels hold the top cable)."""
+    from scipy.spatial import cKDTree
+
+    h, w = labels.shape
+    n_off = n_under = 0
+    for i, j in matches:
+        dense, _ = densify(lines[i], 1.0)
+        d = cKDTree(truths[j]).query(dense)[0]
+        off = dense[d > tol]
+        uv = np.clip(np.rint(off).astype(int), 0, [w - 1, h - 1])
+        lab = labels[uv[:, 1], uv[:, 0]]
+        n_off += off.shape[0]
+        n_under += int(((lab != 0) & (lab != label_ids[j])).sum())
+    return n_off, n_under
 
 
 def overlay(rgb: np.ndarray, lines: list[np.ndarray]) -> np.ndarray:
@@ -143,6 +169,7 @@ def main() -> int:
             truths = [
                 np.column_stack(np.nonzero(skeletonize(m))[::-1]) for m in photo.cable_masks()
             ]
+            label_ids = [int(k) for k in np.unique(photo.labels) if k > 0]
             mask = photo.union_mask
             for name, run in methods.items():
                 t0, c0 = time.perf_counter(), time.process_time()
@@ -154,6 +181,9 @@ def main() -> int:
                     score_instances(lines, truths, args.tol, under).precision
                     if under
                     else s.precision
+                )
+                n_off, n_off_under = off_samples(
+                    lines, truths, photo.labels, label_ids, s.matches, args.tol
                 )
                 rows.append(
                     (
@@ -168,6 +198,8 @@ def main() -> int:
                         vis,
                         s.n_pred,
                         s.n_true,
+                        n_off,
+                        n_off_under,
                     )
                 )
                 if args.show_failures and (
@@ -208,11 +240,18 @@ def main() -> int:
                 end="",
             )
     print()
+    for name in args.methods:
+        r = [x for x in rows if x[2] == name]
+        n_off, n_under = sum(x[11] for x in r), sum(x[12] for x in r)
+        print(
+            f"{name}: {n_off} samples off their cable, {100 * n_under / max(n_off, 1):.1f} % of "
+            "them on another cable's label (under it: the labels hold only the top cable)"
+        )
     if args.csv:
         with args.csv.open("w") as fh:
             fh.write(
                 "split,image,method,count_right,coverage,precision,wall_ms,cpu_ms,"
-                "precision_visible,n_pred,n_true\n"
+                "precision_visible,n_pred,n_true,n_off,n_off_under_other\n"
             )
             for r in rows:
                 fh.write(",".join(str(x) for x in r) + "\n")
