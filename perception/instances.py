@@ -49,6 +49,7 @@ class InstanceParams:
     ambiguity_ratio: float = 1.5  # a rival link within this factor of the best: undecided
     max_arc_residual_rad: float = 0.3  # an end's own arc, carried across, misses the other
     use_curvature: bool = True  # False: plain angles to the chord (direction alone)
+    curvature_tolerance_px: float = 0.002  # 1/px: an end's curvature is known to within this
     border_px: float = 3.0  # ends this close to the image border leave the image
     tip_inset_radii: float = 0.5  # a free tip ends where the cable is this thin (radii)
     min_cluster_px: int = 150  # paper mode: HDBSCAN clusters smaller than this are dropped
@@ -304,6 +305,17 @@ def link_across_gaps(
     return _walk_groups(link, n)
 
 
+def _full_width(line: np.ndarray, flags: np.ndarray, mask: np.ndarray, half: float) -> np.ndarray:
+    """Per sample of a chain: a skeleton pixel (not drawn past it) where the cable is
+    full width (its inscribed circle touches both sides, not a cut or a tip: there
+    the skeleton bends into the corners)."""
+    h, w = mask.shape
+    uv = np.rint(line).astype(int)
+    u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+    thick = _half_width_at(mask, v, u, int(np.ceil(2 * half)) + 2)
+    return ~np.asarray(flags, bool) & (thick >= 0.85 * half)
+
+
 def _free_ends(
     lines: list[np.ndarray],
     bridged: list[np.ndarray],
@@ -314,8 +326,9 @@ def _free_ends(
 ) -> list[_End]:
     """The chains' ends away from the image border, with the half-width and (with
     ``rgb``) the colour of the mask just behind each tip, and the tangent and
-    curvature of the skeleton's last ``span`` (the straight extension to the tip left
-    out of the fit)."""
+    curvature of a circle fitted to the last ``2 * span`` of the chain where it is
+    skeleton at full width (the straight extension to the tip and the skeleton bent
+    into the corners of a cut left out)."""
     h, w = mask.shape
     span = 4.0 * r + 6.0
     pad = int(np.ceil(3 * r)) + 2
@@ -335,7 +348,7 @@ def _free_ends(
             wid = _half_width_at(mask, v, u, pad)
             col = _lab_at(rgb, v, u).mean(axis=0) if rgb is not None and v.size else None
             half = float(np.median(wid)) if wid.size else r
-            shape = end_shape(line, last, span + 3.0 * r, measured=~flags, skip_px=3.0 * r)
+            shape = end_shape(line, last, 2.0 * span, _full_width(line, flags, mask, half))
             ends.append(_End(k, last, tip, d, half, col, shape))
     return ends
 
@@ -361,7 +374,9 @@ def _gap_cost(
 ) -> float | None:
     """The cost of bridging ends a and b, or None where the evidence forbids it (too
     far, not facing, of other width or colour, an end's own arc missing the other end
-    by more than ``max_arc_residual_rad`` and by more than a radius (curvature continuity,
+    by more than ``max_arc_residual_rad`` (plus half the gap times
+    ``curvature_tolerance_px``, what an end's measured curvature may be off) and by
+    more than a radius (curvature continuity,
     :func:`perception.gap_curvature.arc_residuals_rad`), or the bridge crosses a
     visible cable)."""
     ka, _, pa, da, wa, ca, sa = end_a
@@ -383,7 +398,8 @@ def _gap_cost(
         ta, tb = arc_residuals_rad(*sa, *sb)
         # refused only when the arc misses by a wide angle *and* by more than a radius
         # across (over a short gap a pixel of skeleton noise is a wide angle)
-        if max(ta, tb) > p.max_arc_residual_rad and dist * np.sin(max(ta, tb)) > r:
+        allowed = p.max_arc_residual_rad + 0.5 * p.curvature_tolerance_px * dist
+        if max(ta, tb) > allowed and dist * np.sin(max(ta, tb)) > r:
             return None
     if _bridge_crosses_cable(mask, pa, chord, dist, r):
         return None
