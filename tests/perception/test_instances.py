@@ -300,3 +300,37 @@ def test_a_gap_neither_direction_nor_curvature_decides_stays_open():
     one = _gap_scene([a, up], (300, 345))  # with one of them only: linked
     inst1 = separate_instances(one)
     assert len(_linked_pairs(link_across_gaps(inst1, one))) == 1
+
+
+def test_one_cable_under_random_oblique_occluders_is_mostly_linked():
+    """One cable (arcs of radius 60 px to straight) cut by an occluder band 15-60 px wide
+    at any angle: most gaps are linked with curvature evidence too (it refuses some true
+    ones, left open for the pad, but never more than a few beyond direction alone)."""
+    rng = np.random.default_rng(1)
+    scenes_tried, open_curv, open_dir = 0, 0, 0
+    for _ in range(60):
+        radius = rng.choice([60.0, 90.0, 150.0, 300.0, 1e5]) * rng.choice([-1, 1])
+        th0 = rng.uniform(0, 2 * np.pi)
+        s = np.linspace(-190.0, 190.0, 500)
+        th = th0 + s / radius
+        pts = np.column_stack([np.cumsum(np.cos(th)), np.cumsum(np.sin(th))]) * (380.0 / 499)
+        pts += np.array([320.0, 240.0]) - pts[250]
+        gap, ang = rng.uniform(15, 60), rng.uniform(0, 180.0)
+        c = pts[250] + rng.uniform(-20, 20, 2)
+        if pts.min() < 10 or pts[:, 0].max() > W - 10 or pts[:, 1].max() > H - 10:
+            continue
+        mask = _draw([pts])
+        box = cv2.boxPoints(((float(c[0]), float(c[1])), (gap, 200.0), ang))
+        occluder = np.zeros(mask.shape, np.uint8)
+        cv2.fillPoly(occluder, [np.int32(box)], 1)
+        mask &= occluder == 0
+        inst = separate_instances(mask)
+        if len(inst) != 2:
+            continue
+        scenes_tried += 1
+        open_curv += len(link_across_gaps(inst, mask)) != 1
+        direction_only = InstanceParams(use_curvature=False)
+        open_dir += len(link_across_gaps(inst, mask, params=direction_only)) != 1
+    assert scenes_tried >= 40
+    assert open_curv <= 0.25 * scenes_tried, (open_curv, scenes_tried)
+    assert open_curv <= open_dir + 5, (open_curv, open_dir)
