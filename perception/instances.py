@@ -11,20 +11,27 @@ traced on its own.
 Chains shorter than ``min_length_radii`` cable radii (skeleton specks, a spur
 left over at a fork) are dropped. A gap between two chains (an occluder) is
 bridged only on evidence (:func:`link_across_gaps`: the ends face each other,
-the cable is as wide and of the same colour on both sides, the bridge crosses
-no visible cable, and no other end is about as good); an undecided gap stays
-two open ends, for the tactile exploration to resolve.
+each end's own arc carried across the gap reaches the other end (curvature
+continuity, :mod:`perception.gap_curvature`), the cable is as wide and of the
+same colour on both sides, the bridge crosses no visible cable, and no other end
+is about as good); an undecided gap stays two open ends, for the tactile
+exploration to resolve.
+
+A free tip is cut back to where the cable is half a radius thick (the tracer
+extends a skeleton's end straight on to the tip, which overshoots a square cut).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 
 from perception.clustering import cluster_cables, same_colour
+from perception.gap_curvature import arc_residuals_rad, end_shape
 from perception.skeleton import radius_px, skeletonize
 from perception.skeleton_graph import trace_skeleton
 
@@ -40,7 +47,11 @@ class InstanceParams:
     max_gap_angle_rad: float = np.deg2rad(60.0)  # each end's direction vs the chord
     max_width_ratio: float = 1.6
     ambiguity_ratio: float = 1.5  # a rival link within this factor of the best: undecided
+    max_arc_residual_rad: float = 0.3  # an end's own arc, carried across, misses the other
+    use_curvature: bool = True  # False: plain angles to the chord (direction alone)
+    curvature_tolerance_px: float = 0.002  # 1/px: an end's curvature is known to within this
     border_px: float = 3.0  # ends this close to the image border leave the image
+    tip_inset_radii: float = 0.5  # a free tip ends where the cable is this thin (radii)
     min_cluster_px: int = 150  # paper mode: HDBSCAN clusters smaller than this are dropped
     cluster_max_samples: int = 1000
     seed: int = 0
@@ -122,6 +133,8 @@ def separate_instances(
                 & (chain[:, 1] <= h - 1)
             )
             chain, flags = chain[inside], flags[inside]  # tips extended past the border
+            if mode == "default":
+                chain, flags = _clip_tips(chain, flags, part, r, p)
             if (
                 chain.shape[0] >= 2
                 and np.linalg.norm(np.diff(chain, axis=0), axis=1).sum() >= min_len
@@ -132,6 +145,39 @@ def separate_instances(
             crossings.append(trace.crossings)
     cross = np.vstack(crossings) if crossings else np.zeros((0, 2))
     return CableInstances(lines, bridged, radius, cross, skel_all)
+
+
+def _clip_tips(
+    chain: np.ndarray, flags: np.ndarray, mask: np.ndarray, r: float, p: InstanceParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cut each end of a chain back to where the cable is at least
+    ``tip_inset_radii`` radii from the background (the tracer extends a free end
+    straight on through a tip's fork, and overshoots a cut, square tip); ends at the
+    image border are kept (the cable goes on out of the image)."""
+    h, w = mask.shape
+    keep = np.ones(chain.shape[0], dtype=bool)
+    reach = int(np.ceil(3.0 * r)) + 4  # the extension and a fork's junction, at most
+    for at_start in (True, False):
+        idx = np.arange(min(reach, chain.shape[0]))
+        if not at_start:
+            idx = chain.shape[0] - 1 - idx
+        tip = chain[idx[0]]
+        if (
+            tip[0] < p.border_px
+            or tip[1] < p.border_px
+            or tip[0] > w - 1 - p.border_px
+            or tip[1] > h - 1 - p.border_px
+        ):
+            continue
+        uv = np.rint(chain[idx]).astype(int)
+        u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+        thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2)
+        ok = thick >= p.tip_inset_radii * r
+        first = int(np.argmax(ok)) if ok.any() else 0  # the first sample thick enough
+        keep[idx[:first]] = False
+    if keep.sum() < 2:
+        return chain, flags
+    return chain[keep], flags[keep]
 
 
 def _end(line: np.ndarray, last: bool, span_px: float) -> tuple[np.ndarray, np.ndarray]:
@@ -184,8 +230,18 @@ def _lab_at(rgb: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(px, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64)
 
 
-# a free chain end: (chain, is last, tip (u, v), direction out, half-width px, Lab colour)
-_End = tuple[int, bool, np.ndarray, np.ndarray, float, np.ndarray | None]
+class _End(NamedTuple):
+    """A free chain end and the evidence about it (pixels)."""
+
+    chain: int
+    last: bool  # the chain's last sample (else its first)
+    tip: np.ndarray  # (u, v)
+    direction: np.ndarray  # unit, out of the chain, over the end's span
+    half_width: float
+    colour: np.ndarray | None  # mean Lab just behind the tip
+    shape: tuple[np.ndarray, np.ndarray, float] | None  # tip on the fit, tangent, curvature
+
+
 _EndKey = tuple[int, bool]  # (chain, is last)
 _Candidate = tuple[float, int, int]  # (cost, end a, end b), a < b
 
@@ -227,7 +283,11 @@ def link_across_gaps(
 
     Two free ends (not at the image border) are linked when they are at most
     ``max_gap_radii`` radii apart, both face the chord within
-    ``max_gap_angle_rad``, the mask is as wide (``max_width_ratio``) and, with
+    ``max_gap_angle_rad``, each end's own circle (tangent and curvature of its last
+    few pixels) carried across the gap misses the other end by at most
+    ``max_arc_residual_rad`` (the residuals replace the plain angles in the cost:
+    a bending cable's true continuation is not straight ahead), the mask is as wide
+    (``max_width_ratio``) and, with
     ``rgb``, of one colour (:func:`perception.clustering.same_colour`) on both
     sides, the straight bridge crosses no cable pixel, and no rival link for
     either end costs less than ``ambiguity_ratio`` times as much. Returns the
@@ -237,22 +297,43 @@ def link_across_gaps(
     mask = _check_mask(cable_mask)
     n = len(inst.centerlines_px)
     r = max(inst.radius_px, 1.0)
-    ends = _free_ends(inst.centerlines_px, mask, None if rgb is None else np.asarray(rgb), r, p)
+    ends = _free_ends(
+        inst.centerlines_px, inst.bridged, mask, None if rgb is None else np.asarray(rgb), r, p
+    )
     cands = _gap_candidates(ends, mask, r, p)
     link = _choose_links(cands, ends, n, p)
     return _walk_groups(link, n)
 
 
+def _full_width(line: np.ndarray, flags: np.ndarray, mask: np.ndarray, half: float) -> np.ndarray:
+    """Per sample of a chain: a skeleton pixel (not drawn past it) where the cable is
+    full width (its inscribed circle touches both sides, not a cut or a tip: there
+    the skeleton bends into the corners)."""
+    h, w = mask.shape
+    uv = np.rint(line).astype(int)
+    u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+    thick = _half_width_at(mask, v, u, int(np.ceil(2 * half)) + 2)
+    return ~np.asarray(flags, bool) & (thick >= 0.85 * half)
+
+
 def _free_ends(
-    lines: list[np.ndarray], mask: np.ndarray, rgb: np.ndarray | None, r: float, p: InstanceParams
+    lines: list[np.ndarray],
+    bridged: list[np.ndarray],
+    mask: np.ndarray,
+    rgb: np.ndarray | None,
+    r: float,
+    p: InstanceParams,
 ) -> list[_End]:
     """The chains' ends away from the image border, with the half-width and (with
-    ``rgb``) the colour of the mask just behind each tip."""
+    ``rgb``) the colour of the mask just behind each tip, and the tangent and
+    curvature of a circle fitted to the last ``2 * span`` of the chain where it is
+    skeleton at full width (the straight extension to the tip and the skeleton bent
+    into the corners of a cut left out)."""
     h, w = mask.shape
     span = 4.0 * r + 6.0
     pad = int(np.ceil(3 * r)) + 2
     ends: list[_End] = []
-    for k, line in enumerate(lines):
+    for k, (line, flags) in enumerate(zip(lines, bridged, strict=True)):
         for last in (False, True):
             tip, d = _end(line, last, span)
             if (
@@ -266,7 +347,9 @@ def _free_ends(
             v, u = _behind(mask, tip, d, span)
             wid = _half_width_at(mask, v, u, pad)
             col = _lab_at(rgb, v, u).mean(axis=0) if rgb is not None and v.size else None
-            ends.append((k, last, tip, d, float(np.median(wid)) if wid.size else r, col))
+            half = float(np.median(wid)) if wid.size else r
+            shape = end_shape(line, last, 2.0 * span, _full_width(line, flags, mask, half))
+            ends.append(_End(k, last, tip, d, half, col, shape))
     return ends
 
 
@@ -274,7 +357,8 @@ def _gap_candidates(
     ends: list[_End], mask: np.ndarray, r: float, p: InstanceParams
 ) -> list[_Candidate]:
     """Every pair of ends of different chains that may bridge a gap, cheapest first
-    (cost: the gap's length times one plus both ends' angles to the chord)."""
+    (cost: the gap's length times one plus both ends' angles to the chord, corrected
+    for each end's own curvature where it is measured)."""
     cands: list[_Candidate] = []
     for a in range(len(ends)):
         for b in range(a + 1, len(ends)):
@@ -289,9 +373,14 @@ def _gap_cost(
     end_a: _End, end_b: _End, mask: np.ndarray, r: float, p: InstanceParams
 ) -> float | None:
     """The cost of bridging ends a and b, or None where the evidence forbids it (too
-    far, not facing, of other width or colour, or the bridge crosses a visible cable)."""
-    ka, _, pa, da, wa, ca = end_a
-    kb, _, pb, db, wb, cb = end_b
+    far, not facing, of other width or colour, an end's own arc missing the other end
+    by more than ``max_arc_residual_rad`` (plus half the gap times
+    ``curvature_tolerance_px``, what an end's measured curvature may be off) and by
+    more than a radius (curvature continuity,
+    :func:`perception.gap_curvature.arc_residuals_rad`), or the bridge crosses a
+    visible cable)."""
+    ka, _, pa, da, wa, ca, sa = end_a
+    kb, _, pb, db, wb, cb, sb = end_b
     if ka == kb:
         return None
     chord = pb - pa
@@ -305,6 +394,13 @@ def _gap_cost(
         return None
     if ca is not None and cb is not None and not same_colour(ca, cb):
         return None
+    if sa is not None and sb is not None and p.use_curvature:
+        ta, tb = arc_residuals_rad(*sa, *sb)
+        # refused only when the arc misses by a wide angle *and* by more than a radius
+        # across (over a short gap a pixel of skeleton noise is a wide angle)
+        allowed = p.max_arc_residual_rad + 0.5 * p.curvature_tolerance_px * dist
+        if max(ta, tb) > allowed and dist * np.sin(max(ta, tb)) > r:
+            return None
     if _bridge_crosses_cable(mask, pa, chord, dist, r):
         return None
     return dist * (1.0 + ta + tb)
@@ -397,7 +493,10 @@ def crossing_layers(
     crossing's centre show the strand on top, so the strand whose own colour
     (Lab, on its skeleton pixels within three radii of the crossing) is farther
     from the centre's colour by more than ``min_delta_e`` is the one beneath.
-    Strands of one colour stay undecided (no sample flagged). Returns one bool
+    Strands of one colour stay undecided (no sample flagged). Only the lower
+    strand's samples within the upper one's half-width (plus half a pixel) of its
+    centreline are flagged: the bridge across the crossing starts a little before
+    the upper cable's edge, where the lower one is still seen. Returns one bool
     array per centreline.
     """
     img = np.asarray(rgb)
@@ -445,6 +544,10 @@ def crossing_layers(
         de_i, de_j = np.linalg.norm(ci - centre), np.linalg.norm(cj - centre)
         if abs(de_i - de_j) < min_delta_e:
             continue
-        k, a, b, _ = runs[j] if de_i < de_j else runs[i]
-        under[k][a:b] = True
+        lower, upper = (runs[j], runs[i]) if de_i < de_j else (runs[i], runs[j])
+        k, a, b, _ = lower
+        top = inst.centerlines_px[upper[0]]
+        top = top[max(0, upper[1] - reach) : upper[2] + reach]  # the upper strand there
+        gap = np.linalg.norm(inst.centerlines_px[k][a:b, None] - top[None], axis=2).min(axis=1)
+        under[k][a:b] = gap <= r + 0.5  # under the upper cable's width, not beside it
     return under
