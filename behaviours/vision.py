@@ -63,8 +63,9 @@ class Segment(Leaf):
     """``SemanticSegmentation`` with the prompt: support and cable masks.
 
     Uses the injected ``segmenter`` (else ``perception.segmenters.segment``).
-    SUCCESS with ``segmentation``; FAILURE "segmentation: no cable found" or
-    the segmenter's error.
+    SUCCESS with ``segmentation`` (a ``warning`` event when most of what stood out
+    was taken for obstacles); FAILURE "segmentation: no cable found" (with the
+    obstacle note when there is one) or the segmenter's error.
     """
 
     INPUT_PORTS: typing.ClassVar = {"frame": PortInformation(RGBDFrame)}
@@ -80,8 +81,11 @@ class Segment(Leaf):
         rec = self.backends.recorder
         rec.save_image("masks/support.png", np.asarray(result.support_mask, dtype=np.uint8) * 255)
         rec.save_image("masks/cables.png", np.asarray(result.cable_mask, dtype=np.uint8) * 255)
+        note = result.obstacle_note()
         if not np.any(result.cable_mask):
-            return self.fail("segmentation: no cable found")
+            return self.fail("segmentation: no cable found" + (f": {note}" if note else ""))
+        if note:
+            rec.event("warning", node=self.name, reason=note)
         if not np.any(result.support_mask):
             return self.fail("segmentation: no support surface found")
         self._set_output("segmentation", result)

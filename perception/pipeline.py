@@ -468,7 +468,9 @@ def run_visual_pipeline(
 
     ``cable_mask`` skips segmentation (a given cable mask). ``plane`` (world
     frame) skips the RANSAC fit; it is required when ``depth_m`` is None.
-    An image without cables gives a result with ``message == "no cable found"``.
+    An image without cables gives a result with ``message == "no cable found"``; when
+    most of what stood out was taken for obstacles the message says so instead
+    (:meth:`SegmentationResult.obstacle_note`), with or without cables found.
     """
     p = params or VisualParams()
     if p.mode not in MODES:
@@ -518,6 +520,9 @@ def run_visual_pipeline(
         with timer.stage("bspline"):
             cables.extend(_cables_of(ci, cr, K, pose, p))
     message = "" if cables else NO_CABLE
+    note = seg.obstacle_note() if seg is not None else ""
+    if note:
+        message = f"{message}: {note}" if message else note
     return PipelineResult(
         seg, mask, plane, clusters, results, cables, timer.ms, p, message, clusters.instances
     )

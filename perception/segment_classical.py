@@ -35,6 +35,11 @@ from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rg
 _SQUARES = np.arange(256, dtype=np.float32) ** 2
 
 
+def _robust_sigma(heights: np.ndarray) -> float:
+    """1.4826 x the median absolute height: the spread of a plane's inliers about it."""
+    return 1.4826 * float(np.median(np.abs(heights))) if len(heights) else 0.0
+
+
 @dataclass
 class ClassicalSegmenter:
     """Plane + height + colour segmentation. Lengths in metres, areas in pixels."""
@@ -47,6 +52,8 @@ class ClassicalSegmenter:
     min_delta_e: float = 14.0
     max_cable_radius_m: float = 0.008
     min_area_px: int = 200
+    min_support_fraction: float = 0.1  # of the depth points, for a support beneath the cables
+    max_layer_tilt_deg: float = 5.0
     refine: str = "hysteresis"  # or "grabcut"
     seed: int = 0
 
@@ -71,9 +78,7 @@ class ClassicalSegmenter:
         valid_f = valid & (depth_f > 0)
 
         pts, _ = depth_to_camera_points(depth_f, K, valid_f, self.cloud_step_px)
-        plane = fit_plane(
-            pts, self.ransac_threshold_m, num_iterations=self.ransac_iterations, seed=self.seed
-        )
+        plane = self._support_plane(pts)
         height = self._height_map(depth_f, K, plane)
         # statistics on a 1/16 subsample
         h_sub, v_sub = height[::4, ::4], valid_f[::4, ::4]
@@ -109,8 +114,10 @@ class ClassicalSegmenter:
         z_med = float(np.median(depth_f[::4, ::4][v_sub]))
         width_px = 2.0 * self.max_cable_radius_m * K[0, 0] / z_med
         tall = valid_f & (height >= self.max_height_m)
+        raised = cable
         cable = self._remove_obstacles(cable, width_px, lab, tall, ~valid_f, self.min_area_px)
         cable = remove_small_contours(cable, self.min_area_px)
+        obstacle_px = int(np.count_nonzero(raised & ~cable))
 
         support = (valid_f & (np.abs(height) < max(h_thr, self.ransac_threshold_m))) | (
             ~valid_f & silhouette & (de2 <= c_thr**2)
@@ -132,8 +139,55 @@ class ClassicalSegmenter:
                 "height_threshold_m": h_thr,
                 "delta_e_threshold": c_thr,
                 "depth_sigma_m": sigma,
+                "obstacle_px": obstacle_px,  # raised or coloured pixels taken for obstacles
+                "obstacle_width_px": 2.2 * width_px,
             },
         )
+
+    def _support_plane(self, pts: np.ndarray) -> Plane:
+        """The support: RANSAC's dominant plane, moved to the layer under the cables.
+
+        Cables lie on the support, and when they cover much of the view (many
+        cables side by side) the dominant plane is not the support:
+
+        * a plane straddling the support and the cable tops (cables thinner than
+          twice ``ransac_threshold_m``) is found by a second RANSAC with a third
+          of the threshold on its inliers: when the coarse inliers' heights spread
+          more than twice as far (1.4826 MAD) as the tight ones', the coarse plane
+          held two layers and the tight one is kept;
+        * a plane on the cable tops (cables covering more than the support) has a
+          tenth of the points (``min_support_fraction``) or more between
+          ``ransac_threshold_m`` and ``max_height_m`` beneath it, holding a plane
+          parallel to it (within ``max_layer_tilt_deg``): that one is the support.
+        """
+        thr = self.ransac_threshold_m
+        min_points = max(3, int(self.min_support_fraction * len(pts)))
+
+        def fit(sel: np.ndarray, threshold: float) -> Plane:
+            p = fit_plane(
+                pts[sel], threshold, num_iterations=self.ransac_iterations, seed=self.seed
+            )
+            return Plane(p.point, p.normal, sel[p.inliers])
+
+        plane = fit(np.arange(len(pts)), thr)
+        for _ in range(3):  # a layer of cables on a layer of cables: at most this deep
+            h = plane.signed_distance(pts)
+            near = np.flatnonzero(np.abs(h) < thr)
+            if len(near) >= min_points:
+                tight = fit(near, thr / 3)
+                spread = _robust_sigma(h[plane.inliers])
+                if spread > 2.0 * _robust_sigma(tight.signed_distance(pts[tight.inliers])):
+                    plane = tight  # the coarse inliers held two layers
+                    h = plane.signed_distance(pts)
+            below = np.flatnonzero((h < -thr) & (h > -self.max_height_m))
+            if len(below) < min_points:
+                break
+            lower = fit(below, thr)
+            tilt = np.degrees(np.arccos(min(1.0, abs(float(lower.normal @ plane.normal)))))
+            if len(lower.inliers) < min_points or tilt > self.max_layer_tilt_deg:
+                break
+            plane = lower
+        return plane
 
     @staticmethod
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:

@@ -32,6 +32,24 @@ class SegmentationResult:
     def found_cable(self) -> bool:
         return bool(self.cable_mask.any())
 
+    def obstacle_note(self) -> str:
+        """Why cable pixels are missing, when most of what stood out was taken for obstacles.
+
+        A backend that removes obstacles (regions wider than any cable: box tops,
+        sheets) says how many pixels it removed in ``extra["obstacle_px"]``; when
+        that is more than twice the cable pixels kept, the note names it (cables
+        lying side by side without a gap form such a region too), else it is "".
+        """
+        removed = int(self.extra.get("obstacle_px", 0))
+        if removed == 0 or removed <= 2 * int(np.count_nonzero(self.cable_mask)):
+            return ""
+        width = float(self.extra.get("obstacle_width_px", 0.0))
+        return (
+            f"{removed} px standing out from the support lie in regions wider than any "
+            f"cable ({width:.0f} px) and were taken for obstacles (a box or a sheet; cables "
+            "lying side by side without a gap cannot be told apart from one)"
+        )
+
 
 @runtime_checkable
 class SegmentationBackend(Protocol):
