@@ -24,12 +24,13 @@ def _default_out(spec_path: str) -> Path:
 
 def _report(args: argparse.Namespace) -> int:
     from app.sweep.report import ReportError, write_report
+    from app.sweep.table import DamagedTableError
 
     if not args.dir:
         return _err("sweep report needs the sweep's folder: cabletouch sweep report DIR")
     try:
         md = write_report(Path(args.dir))
-    except ReportError as err:
+    except (ReportError, DamagedTableError) as err:
         return _err(str(err))
     print(f"wrote {md}")
     return 0

@@ -395,16 +395,40 @@ def render_report(rows: Sequence[dict[str, Any]], folder: Path) -> str:
 
 def write_report(folder: Path) -> Path:
     """Write ``folder/report.md`` (and its plots) from the folder's results table."""
-    from app.sweep.table import ResultsTable
+    from app.record.store import write_atomic
+    from app.sweep.table import DamagedTableError, ResultsTable
 
     if not folder.is_dir():
         raise ReportError(f"no such sweep folder: {folder}")
-    rows = ResultsTable(folder).rows()
+    path = folder / "report.md"
+    try:
+        rows = ResultsTable(folder).rows()
+        for name in ("spec.json", "plan.json"):
+            _check_json(folder / name)
+    except (DamagedTableError, ReportError):
+        _remove_stale_report(folder)  # an old report must not pass for this table's
+        raise
     if not rows:
         raise ReportError(
             f"{folder}: no results table rows (rows/*.parquet): not a sweep "
             f"folder, or nothing finished yet"
         )
-    path = folder / "report.md"
-    path.write_text(render_report(rows, folder))
+    write_atomic(path, render_report(rows, folder))
     return path
+
+
+def _check_json(path: Path) -> None:
+    """Refuse a damaged ``spec.json`` / ``plan.json`` (a missing one is allowed)."""
+    if not path.is_file():
+        return
+    try:
+        json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ReportError(f"{path}: damaged ({err})") from None
+
+
+def _remove_stale_report(folder: Path) -> None:
+    import shutil
+
+    (folder / "report.md").unlink(missing_ok=True)
+    shutil.rmtree(folder / "figures", ignore_errors=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,14 +53,26 @@ def run_spec(
     from app.record.store import git_commit
 
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise SpecError(f"--out {out} is a file, not a sweep folder")
+    if out.is_dir() and any(out.iterdir()) and not _is_sweep(out):
+        raise SpecError(
+            f"--out {out} holds files but no sweep (no spec.json): give a new or empty folder"
+        )
     table = ResultsTable(out)
     have = table.keys()
     if have and not resume:
         raise SpecError(
             f"{out} already holds {len(have)} run(s): pass --resume to go on, or another --out"
         )
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    jobs = plan_jobs(spec, out, builtin, run_dir)
+    try:
+        jobs = plan_jobs(spec, out, builtin, run_dir)
+    except BaseException:
+        if created:  # a spec refused while planning leaves nothing behind
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     (out / "spec.json").write_text(json.dumps(spec.model_dump(mode="json"), indent=1) + "\n")
     (out / "plan.json").write_text(
         json.dumps(
@@ -90,3 +103,8 @@ def run_spec(
         if todo:
             engine.run(todo, worker, on_row)
     return outcome
+
+
+def _is_sweep(out: Path) -> bool:
+    """Whether a folder holds a sweep (its spec, table or planned configs)."""
+    return any((out / name).exists() for name in ("spec.json", "rows", "configs"))

@@ -30,11 +30,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from app.config import read_yaml
+
+MAX_RUNS = 100_000  # runs one spec may plan (the README's figures need 224 and 544)
 
 
 class SpecError(ValueError):
@@ -42,7 +46,9 @@ class SpecError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    """Unknown keys refused, frozen, no NaN or infinity in any float (as the cell's schema)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class RandomScenes(_Strict):
@@ -156,17 +162,48 @@ class SweepSpec(_Strict):
             raise ValueError("give a grid or a sample, not both")
         if self.ablation and "default" not in self.modes:
             raise ValueError("ablation switches off default-mode ideas: modes must hold default")
+        runs = self.planned_runs()
+        if runs > MAX_RUNS:
+            raise ValueError(
+                f"the spec plans {runs:,} runs (scenes x modes x seeds x arms); at most "
+                f"{MAX_RUNS:,} are run by one sweep: split it, or shrink the grid or sample"
+            )
         return self
+
+    def planned_runs(self) -> int:
+        """How many runs the spec plans (an upper bound: every arm in every mode), counted
+        without building them, so a spec of millions is refused at once."""
+        from behaviours.backends import IDEAS
+        from robot.sim.scene import list_scenes
+
+        s = self.scenes
+        builtin = len(list_scenes()) if s.builtin == "all" else len(s.builtin)
+        scenes = builtin + len(s.files) + s.random.count
+        arms = int(self.baseline) + (self.sample.n if self.sample is not None else 0)
+        if self.grid:
+            arms += math.prod(len(v) for v in self.grid.values())
+        arms += len(IDEAS) if self.ablation == "all" else len(self.ablation)
+        return scenes * len(self.modes) * len(self.seeds) * max(arms, 1)
 
     def digest(self) -> str:
         blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:12]
 
 
+_UNION_BRANCHES = {"int", "float", "str", "bool", "none"}
+
+
 def _format_errors(err: ValidationError, source: str) -> str:
-    lines = []
+    """The first error as one line naming the key path (``(and N more)`` when there are
+    more); the branches pydantic tries for a union (``low.int``, ``low.float``) are one key."""
+    lines: list[str] = []
     for e in err.errors():
-        path = ".".join(str(p) for p in e["loc"]) or "<root>"
+        parts = [str(p) for p in e["loc"]]
+        while len(parts) > 1 and (parts[-1] in _UNION_BRANCHES or parts[-1].endswith("]")):
+            parts.pop()
+        path = ".".join(parts) or "<root>"
+        if any(line.startswith(f"{source}: {path}: ") for line in lines):
+            continue
         msg = (
             "unknown key"
             if e["type"] == "extra_forbidden"
@@ -175,7 +212,8 @@ def _format_errors(err: ValidationError, source: str) -> str:
         got = e.get("input")
         got_s = "" if isinstance(got, dict) or e["type"] == "extra_forbidden" else f" (got {got!r})"
         lines.append(f"{source}: {path}: {msg}{got_s}")
-    return "\n".join(lines)
+    more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
+    return lines[0] + more
 
 
 def validate_spec(data: Any, source: str = "<spec>") -> SweepSpec:
@@ -192,10 +230,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     p = Path(path)
     if not p.is_file():
         raise SpecError(f"sweep spec not found: {p}")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as err:
-        raise SpecError(f"{p.name}: not valid YAML: {err}") from None
+    data = read_yaml(p, SpecError)  # binary, not UTF-8, bad YAML: one line naming the file
     spec = validate_spec(data, source=p.name)
     base = p.resolve().parent
 

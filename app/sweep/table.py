@@ -25,6 +25,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from app.bench import METRIC_FIELDS
+from app.errors import UsageError
 
 _STR = (
     "run_key",
@@ -119,6 +120,10 @@ def table_row(
     return out
 
 
+class DamagedTableError(UsageError):
+    """A row file of the results table cannot be read; the message names it."""
+
+
 class ResultsTable:
     """The rows of one sweep folder."""
 
@@ -148,10 +153,28 @@ class ResultsTable:
         return {p.stem for p in self.folder.glob("*.parquet")}
 
     def read(self) -> pa.Table:
-        """Every row as one Arrow table (empty, with the schema, before the first row)."""
+        """Every row as one Arrow table (empty, with the schema, before the first row).
+
+        A row file that is not Parquet (truncated, emptied, overwritten) raises
+        :class:`DamagedTableError` naming it.
+        """
         if not self.keys():
             return SCHEMA.empty_table()
-        return ds.dataset(self.folder, format="parquet", schema=SCHEMA).to_table()
+        try:
+            return ds.dataset(self.folder, format="parquet", schema=SCHEMA).to_table()
+        except (pa.ArrowException, OSError) as err:
+            for path in sorted(self.folder.glob("*.parquet")):
+                try:
+                    pq.read_table(path, schema=SCHEMA)
+                except (pa.ArrowException, OSError) as bad:
+                    why = str(bad).splitlines()[0] if str(bad) else type(bad).__name__
+                    raise DamagedTableError(
+                        f"{path}: damaged results row ({why}): delete it and the sweep's "
+                        "--resume runs that job again"
+                    ) from None
+            raise DamagedTableError(
+                f"{self.folder}: the results table cannot be read: {err}"
+            ) from None
 
     def rows(self) -> list[dict[str, Any]]:
         return self.read().to_pylist()
