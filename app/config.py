@@ -402,7 +402,26 @@ class CellConfig(_Strict):
                 f"safety.max_pad_deformation_m ({self.safety.max_pad_deformation_m})"
             )
         self._descents_inside_the_envelope()
+        self._one_cell()
         return self
+
+    def _one_cell(self) -> None:
+        """The backends build one cell: a simulated one (``camera.backend: sim``; the arm
+        and the pad simulated, or their real drivers against emulators) or the real one
+        (every backend ``real``). A mix has no builder, so it is refused here, naming it."""
+        cell = self.camera.backend
+        allowed = {
+            "sim": {"arm": ("sim", "emulated-motoros"), "tactile": ("sim", "emulated-serial")},
+            "real": {"arm": ("real",), "tactile": ("real",)},
+        }[cell]
+        for section, backends in allowed.items():
+            backend = getattr(self, section).backend
+            if backend not in backends:
+                raise ValueError(
+                    f"{section}.backend {backend!r} does not go with camera.backend {cell!r} "
+                    f"(a {'simulated' if cell == 'sim' else 'real'} cell takes "
+                    f"{' or '.join(repr(b) for b in backends)})"
+                )
 
     def _descents_inside_the_envelope(self) -> None:
         """A touch must be felt before the pad overloads, and a blind Δz step (paper mode:

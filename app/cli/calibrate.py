@@ -67,10 +67,25 @@ def write_overlay(
         {"extends": base, "calibration": calibration}, sort_keys=False, default_flow_style=None
     )
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(text)
-    load_config(tmp)  # what is written must load and validate like any configuration
-    tmp.replace(out)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text)
+        load_config(tmp)  # what is written must load and validate like any configuration
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def check_out(out: str) -> None:
+    """Refuse an ``--out`` that cannot take the overlay before calibrating (minutes on a cell)."""
+    path = Path(out)
+    if path.is_dir():
+        raise UsageError(f"--out {out} is a folder: give the overlay's file name")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise UsageError(f"--out {out}: {parent} is not a writable folder")
 
 
 def _seed(text: str) -> int:
@@ -108,6 +123,7 @@ def _hand_eye(args: argparse.Namespace) -> int:
     from app.hand_eye_calibration import CalibrationFailed, calibrate_hand_eye, pose_entry
     from perception.hand_eye import HandEyeError
 
+    check_out(args.out)
     cfg = load_config(args.config)
     cell = _open_cell(cfg, args.scene, args.seed)
     try:
@@ -168,6 +184,7 @@ def _tactile(args: argparse.Namespace) -> int:
     from app.hand_eye_calibration import CalibrationFailed
     from app.tactile_calibration import DEPTHS_M, calibrate_tactile
 
+    check_out(args.out)
     cfg = load_config(args.config)
     depths = args.depths or DEPTHS_M
     deepest = max(depths)

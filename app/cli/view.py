@@ -63,6 +63,10 @@ def _view(args: argparse.Namespace) -> int:
             RecordFollower(run).result()
     except RecordError as err:
         raise UsageError(str(err)) from err
+    if not args.live:  # a finished record is read whole first: a damaged line is named, as
+        from app.record.store import load_record  # `report` names it (a torn last one is not)
+
+        load_record(run)
     try:
         sock = bind(args.host, args.port)
     except OSError as err:
