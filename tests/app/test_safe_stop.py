@@ -64,11 +64,12 @@ def _start(tmp_path: Path, arm_backend: str, code: str | None = None):
     return proc, out
 
 
-def _wait_exploring(proc, out: Path, timeout_s: float = 150.0) -> None:
+def _wait_exploring(proc, out: Path, timeout_s: float = 150.0, touches: int = 0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        ev = out / "events.jsonl"
-        if ev.exists() and "explore_start" in ev.read_text():
+        ev, tl = out / "events.jsonl", out / "touches.jsonl"
+        felt = tl.exists() and tl.read_text().count("\n") >= touches
+        if ev.exists() and "explore_start" in ev.read_text() and felt:
             return
         if proc.poll() is not None:
             pytest.fail(f"the run ended before exploring: {proc.communicate()[1][-2000:]}")
@@ -100,13 +101,15 @@ def _assert_stopped_and_retracted(out: Path, still_rad_s: float):
 )
 def test_a_stop_signal_stops_retracts_and_closes_the_record(tmp_path, sig, code, name):
     proc, out = _start(tmp_path, "sim")
-    _wait_exploring(proc, out)
+    _wait_exploring(proc, out, touches=2)
     os.kill(proc.pid, sig)
     err = _finish(proc)
     assert proc.returncode == code, err
     assert "Traceback" not in err
     rec = _assert_stopped_and_retracted(out, 1e-6)
     assert rec.result["status"] == "interrupted"
+    # issue 13: an interrupted run's result counted 0 touches while touches.jsonl held 3
+    assert rec.result["touches"] == len(rec.touches) >= 2
     assert rec.events[-1] == {
         "kind": "end",
         "status": "interrupted",
