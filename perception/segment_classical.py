@@ -4,7 +4,9 @@ in colour with it, refined and cleaned.
 
 * **Height cue** — signed height of every valid depth pixel above the RANSAC
   plane (open3d), after a 5 × 5 median filter of the depth; a pixel is a cable
-  candidate between ``max(min_height_m, 3 σ)`` and ``max_height_m``.
+  candidate between ``max(min_height_m, 3 σ)`` and ``max_height_m``. When many
+  cables cover the view, the plane is moved to the layer under them
+  (``ClassicalSegmenter._support_plane``).
 * **Colour cue** — CIE Lab distance to the plane's median colour beyond
   ``max(min_delta_e, median + 5 MAD)`` of the support's own spread. Finds
   black cables whose depth drops out.
