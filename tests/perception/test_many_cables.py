@@ -75,3 +75,20 @@ def test_support_under_cables_covering_more_than_it_is_the_plane_not_the_cable_t
     )
     assert res.message != NO_CABLE
     assert "taken for obstacles" in res.message and "side by side" in res.message
+
+
+def test_the_obstacle_note_speaks_only_when_obstacles_outweigh_the_cables():
+    from perception.segmentation import SegmentationResult
+
+    def result(cable_px: int, removed_px: int) -> SegmentationResult:
+        mask = np.zeros((100, 100), bool)
+        mask.flat[:cable_px] = True
+        extra = {"obstacle_px": removed_px, "obstacle_width_px": 76.3}
+        return SegmentationResult(np.zeros_like(mask), mask, extra=extra)
+
+    assert result(500, 1000).obstacle_note() == ""  # a sheet over a cable: not the story
+    assert result(500, 0).obstacle_note() == ""
+    note = result(500, 1001).obstacle_note()
+    assert note.startswith("1001 px standing out from the support") and "(76 px)" in note
+    assert "side by side" in result(0, 10).obstacle_note()
+    assert SegmentationResult(np.zeros((4, 4), bool), np.zeros((4, 4), bool)).obstacle_note() == ""
