@@ -25,6 +25,7 @@ import argparse
 import json
 import os
 import signal
+import stat
 import sys
 import time
 from collections.abc import Callable
@@ -106,6 +107,8 @@ def _monitor(args: argparse.Namespace) -> int:
     except ConnectionError as exc:
         if not os.path.exists(args.port):
             raise BadInput(f"--port {args.port}: no such device") from exc
+        if not stat.S_ISCHR(os.stat(args.port).st_mode):  # a file, a folder: not a port
+            raise BadInput(f"--port {args.port}: not a serial device") from exc
         print(f"tactile monitor: {exc}", file=sys.stderr)
         return 1
     console = Console(file=sys.stdout)

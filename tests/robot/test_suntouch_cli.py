@@ -129,3 +129,11 @@ def test_default_emulation_is_a_sweeping_ridge():
     assert int(np.argmin(source()[:, 0])) == 5
     assert source().max() == pytest.approx(2.5, abs=0.01)
     assert source().min() == pytest.approx(1.9, abs=0.01)
+
+
+def test_monitor_names_a_port_that_is_a_file_or_a_folder(tmp_path, capsys):
+    (tmp_path / "ttyUSB0").write_text("not a device")
+    for port in (tmp_path / "ttyUSB0", tmp_path):
+        assert main(["monitor", "--port", str(port), "--duration", "0.1"]) == 2  # was 1
+        err = capsys.readouterr().err
+        assert err.strip() == f"tactile monitor: --port {port}: not a serial device"
