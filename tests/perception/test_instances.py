@@ -55,9 +55,13 @@ def scenes(draw):
 
 
 def _well_posed(curves: list[np.ndarray]) -> bool:
-    """Every crossing at 15-90 degrees (mod 180), crossings far apart and far from the
-    ends, all inside the image."""
-    pts, ends = [], np.vstack([[c[0], c[-1]] for c in curves])
+    """Every crossing at 15-90 degrees (mod 180) between the cables' tangents there,
+    crossings far apart, all inside the image, and every end clear of every crossing by
+    60 px and by twice the length over which the two cables merge (``WIDTH_PX / sin``
+    of the angle), so that each branch at a junction is long enough to have a direction.
+    (A 15.1-degree crossing 60 px from an end was paired wrongly: its stub is mostly
+    merge zone.)"""
+    pts, clear, ends = [], [], np.vstack([[c[0], c[-1]] for c in curves])
     for c in curves:
         if (
             c[:, 0].min() < 10
@@ -71,16 +75,21 @@ def _well_posed(curves: list[np.ndarray]) -> bool:
             x = _crossing(curves[i], curves[j])
             if x is None:
                 continue
-            di = curves[i][-1] - curves[i][0]
-            dj = curves[j][-1] - curves[j][0]
-            ang = np.degrees(np.arccos(abs(di @ dj) / np.linalg.norm(di) / np.linalg.norm(dj)))
-            if ang < 12.0:
+            a, b = curves[i], curves[j]
+            d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+            ia, ib = np.unravel_index(int(d.argmin()), d.shape)
+            ta, tb = np.gradient(a, axis=0)[ia], np.gradient(b, axis=0)[ib]
+            cos = abs(ta @ tb) / np.linalg.norm(ta) / np.linalg.norm(tb)
+            ang = np.arccos(min(1.0, cos))
+            if np.degrees(ang) < 15.0:
                 return False
             pts.append(x)
+            clear.append(max(60.0, 2.0 * WIDTH_PX / np.sin(ang)))
     if not pts:
         return False
     pts = np.asarray(pts)
-    far_ends = np.linalg.norm(pts[:, None] - ends[None], axis=2).min() > 60
+    to_ends = np.linalg.norm(pts[:, None] - ends[None], axis=2).min(axis=1)
+    far_ends = bool(np.all(to_ends > np.asarray(clear)))
     apart = all(
         np.linalg.norm(pts[i] - pts[j]) > 70
         for i in range(len(pts))
