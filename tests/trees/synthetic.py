@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import cv2
 import numpy as np
 
+from perception.segmentation import SegmentationResult
 from robot.interfaces import RGBDFrame
 
 W, H = 640, 480
@@ -61,9 +60,7 @@ class SyntheticCamera:
 
     def segmenter(self, rgb, depth_m, K_, prompt):
         _, _, cable_mask, support = self.render()
-        return SimpleNamespace(
-            support_mask=support, cable_mask=cable_mask, instance_masks=[], boxes=[]
-        )
+        return SegmentationResult(support_mask=support, cable_mask=cable_mask)
 
     def ground_truth(self):
         c = self.cable
