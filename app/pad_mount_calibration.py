@@ -38,10 +38,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from app.cell import Cell
-from app.hand_eye_calibration import CalibrationFailed, wait_for
+from app.hand_eye_calibration import CalibrationFailed
 from app.tactile_calibration import (
     face_down,
     fit_contact_depth,
+    guarded_touch,
     mean_signal,
     move_and_wait,
     support_plane,
@@ -49,14 +50,12 @@ from app.tactile_calibration import (
 from perception.deprojection import depth_to_camera_points, to_world
 from perception.pad_mount import PadMountError, PadOffset, locate_peg, solve_pad_offset
 from perception.tactile import contact_centroid
-from robot.interfaces import MotionStatus, TactileFrame
-from robot.safety import SafetyError
+from robot.interfaces import TactileFrame
 
 log = logging.getLogger(__name__)
 
 HOVER_M = 0.005  # over the plane or the peg's tip, before a descent
 DESCENT_M_S = 0.004
-TOUCH_THRESHOLD_M = 0.00015  # any taxel past this: touched
 PRESS_M = 0.0015  # pressed past the first touch on the peg
 PLANE_DEPTHS_M = tuple(np.round(np.arange(-0.4, 1.01, 0.2) * 1e-3, 6))  # past the first touch
 YAWS_DEG = (0.0, 90.0, 180.0, 270.0)
@@ -101,26 +100,6 @@ def _with_yaw(normal: np.ndarray, point: np.ndarray, yaw_deg: float) -> np.ndarr
     return T
 
 
-def _guarded_touch(cell: Cell, normal: np.ndarray, max_m: float, what: str) -> np.ndarray:
-    """Descend along -normal until a taxel passes the threshold; the told pad pose there."""
-    try:
-        r = wait_for(
-            cell,
-            cell.motion.guarded_move(
-                -normal,
-                DESCENT_M_S,
-                max_m,
-                lambda f: float(np.max(f.deformation_m)) > TOUCH_THRESHOLD_M,
-                "pad",
-            ),
-        )
-    except SafetyError as err:
-        raise CalibrationFailed(f"{what}: refused by the safety envelope: {err}") from None
-    if r.status != MotionStatus.TRIGGERED:
-        raise CalibrationFailed(f"{what}: nothing felt: {r.status}: {r.reason}")
-    return np.asarray(r.extra["trigger_pose"], dtype=float)
-
-
 def _mean_map(cell: Cell, n: int) -> np.ndarray:
     """Mean deformation map (metres) over ``n`` fresh frames."""
     acc: list[np.ndarray] = []
@@ -143,7 +122,9 @@ def plane_contact_height(cell: Cell, point: np.ndarray, normal: np.ndarray) -> f
     hover = face_down(normal, point + HOVER_M * normal)
     move_and_wait(cell, lambda: cell.motion.move_to(hover, "pad"), "to the hover over the support")
     cell.tactile.compute_bias()
-    touch = _guarded_touch(cell, normal, HOVER_M + 0.003, "the descent onto the support")
+    touch = guarded_touch(
+        cell, normal, DESCENT_M_S, HOVER_M + 0.003, "the descent onto the support"
+    )
     h_touch = float(normal @ (touch[:3, 3] - point))
     back = hover.copy()
     signals = []
@@ -187,7 +168,7 @@ def press_peg(
     move_and_wait(cell, lambda: cell.motion.move_to(T, "pad"), f"{where}: to the hover")
     cell.tactile.compute_bias()
     air = _mean_map(cell, FRAMES)  # the per-taxel offsets (and any tilt they absorbed)
-    touch = _guarded_touch(cell, normal, HOVER_M + 0.004, where)
+    touch = guarded_touch(cell, normal, DESCENT_M_S, HOVER_M + 0.004, where)
     pressed = touch.copy()
     pressed[:3, 3] -= PRESS_M * normal
     move_and_wait(

@@ -156,6 +156,29 @@ def mean_signal(cell: Cell, n: int) -> np.ndarray:
     return np.mean(acc, axis=0)
 
 
+def guarded_touch(
+    cell: Cell, normal: np.ndarray, speed_m_s: float, max_m: float, what: str
+) -> np.ndarray:
+    """Descend along -normal at ``speed_m_s`` for at most ``max_m`` until a taxel passes the
+    touch threshold; the told pad pose there. ``what`` names the descent in the errors."""
+    try:
+        r = wait_for(
+            cell,
+            cell.motion.guarded_move(
+                -normal,
+                speed_m_s,
+                max_m,
+                lambda f: float(np.max(f.deformation_m)) > TOUCH_THRESHOLD_M,
+                "pad",
+            ),
+        )
+    except SafetyError as err:
+        raise CalibrationFailed(f"{what}: refused by the safety envelope: {err}") from None
+    if r.status != MotionStatus.TRIGGERED:
+        raise CalibrationFailed(f"{what}: nothing felt: {r.status}: {r.reason}")
+    return np.asarray(r.extra["trigger_pose"], dtype=float)
+
+
 def move_and_wait(cell: Cell, start: Callable[[], MotionHandle], what: str) -> None:
     """Start a motion (``start()`` returns its handle) and wait for it to succeed."""
     try:
@@ -177,22 +200,7 @@ def calibrate_tactile(
         cell, lambda: cell.motion.move_to(hover, "pad"), "to the hover pose above the support"
     )
     cell.tactile.compute_bias()
-    try:
-        r = wait_for(
-            cell,
-            cell.motion.guarded_move(
-                -normal,
-                0.002,
-                HOVER_M + 0.003,
-                lambda f: float(np.max(f.deformation_m)) > TOUCH_THRESHOLD_M,
-                "pad",
-            ),
-        )
-    except SafetyError as err:
-        raise CalibrationFailed(f"the descent: refused by the safety envelope: {err}") from None
-    if r.status != MotionStatus.TRIGGERED:
-        raise CalibrationFailed(f"the descent found no support: {r.status}: {r.reason}")
-    touch = np.asarray(r.extra["trigger_pose"], dtype=float)
+    touch = guarded_touch(cell, normal, 0.002, HOVER_M + 0.003, "the descent onto the support")
     h_touch = float(normal @ (touch[:3, 3] - point))
     signals = []
     for depth in depths_m:
