@@ -59,6 +59,10 @@ def run_spec(
         raise SpecError(
             f"--out {out} holds files but no sweep (no spec.json): give a new or empty folder"
         )
+    if resume and not _is_sweep(out):  # a mistyped --out must not start a sweep from zero
+        raise SpecError(
+            f"--resume: {out} holds no sweep (no spec.json): drop --resume to start one"
+        )
     table = ResultsTable(out)
     have = table.keys()
     if have and not resume:

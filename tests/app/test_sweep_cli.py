@@ -71,3 +71,14 @@ def test_retry_failed_runs_the_failed_jobs_again(tmp_path: Path, capsys) -> None
     assert "2 already in the table, 2 ran (0 failed)" in capsys.readouterr().out
     rows = ResultsTable(out).rows()
     assert len(rows) == 4 and all(r["status"] == "completed" for r in rows)
+
+
+def test_resume_on_a_folder_without_a_sweep_is_refused_and_starts_nothing(
+    tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "typo"
+    argv = ["sweep", str(_spec(tmp_path)), "--out", str(out), "--resume", "--no-progress"]
+    assert _run(argv, sweep_fakes.fast_worker) == 2
+    err = capsys.readouterr().err
+    assert f"--resume: {out} holds no sweep (no spec.json)" in err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
