@@ -10,13 +10,18 @@ time (wall and CPU of this process). One table per split, then all splits.
     python bench/bench_real_images.py [--methods 2d-default pipeline-default]
         [--splits S1 S2 S3] [--limit N] [--overlays DIR] [--csv FILE]
 
-``prec`` is the plain precision (every output sample counts); ``seen prec`` is the
-precision on the samples the method says it sees, leaving out those it infers pass
-under another cable at a crossing (``visible`` False in ``perceive``'s JSON; decided
-from colour, :func:`perception.instances.crossing_layers`). The labels hold only the
-cable on top at a crossing, so the lower cable's samples there are off its label
-skeleton even where they are right. Both are reported, per split, and after the tables
-the share of the off samples that lie on another cable's label pixel.
+``prec`` is the plain precision (every output sample counts, the issue's metric);
+``seen prec`` is the precision on the samples the method says it sees, leaving out those
+it infers pass under another cable at a crossing (``visible`` False in ``perceive``'s JSON;
+decided from colour, :func:`perception.instances.crossing_layers`). The labels hold only
+the cable on top at a crossing, so the lower cable's samples there are off its label
+skeleton even where they are right. A second table checks those hidden samples against
+what the labels do say (:mod:`perception.underpass_metrics`): the share on another
+cable's label, the share in spans whose two sides lie on the matched cable's own label
+(the span joins the right pieces), and ``prec checked``, the plain precision with each
+hidden sample scored by those checks instead of its distance to the cut skeleton. A third
+splits the samples off their cable by where they lie (another cable's label, beside a
+cut, a tip, the cable's own label, the background).
 
 Methods: ``2d-<mode>`` is :func:`perception.pipeline.centerlines_from_mask` (mask + rgb
 → instances → ordered centrelines in pixels, what ``perceive --rgb --mask`` runs);
@@ -47,8 +52,9 @@ from app.datasets import (  # noqa: E402
     load_mbest_photo,
     mbest_photos,
 )
-from perception.instance_metrics import densify, score_instances  # noqa: E402
-from perception.skeleton import skeletonize  # noqa: E402
+from perception.instance_metrics import score_instances  # noqa: E402
+from perception.skeleton import radius_px, skeletonize  # noqa: E402
+from perception.underpass_metrics import OFF_KINDS, score_underpasses  # noqa: E402
 
 Method = Callable[[np.ndarray, np.ndarray], list[np.ndarray]]
 
@@ -95,31 +101,6 @@ def make_method(name: str) -> Method:
     raise SystemExit(f"unknown method {name!r} (pipeline-<mode> or 2d-<mode>)")
 
 
-def off_samples(
-    lines: list[np.ndarray],
-    truths: list[np.ndarray],
-    labels: np.ndarray,
-    label_ids: list[int],
-    matches: list[tuple[int, int]],
-    tol: float,
-) -> tuple[int, int]:
-    """Samples (1 px apart) farther than ``tol`` from their matched cable, and how many of
-    them lie on another cable's label pixel (under it: the labels hold the top cable)."""
-    from scipy.spatial import cKDTree
-
-    h, w = labels.shape
-    n_off = n_under = 0
-    for i, j in matches:
-        dense, _ = densify(lines[i], 1.0)
-        d = cKDTree(truths[j]).query(dense)[0]
-        off = dense[d > tol]
-        uv = np.clip(np.rint(off).astype(int), 0, [w - 1, h - 1])
-        lab = labels[uv[:, 1], uv[:, 0]]
-        n_off += off.shape[0]
-        n_under += int(((lab != 0) & (lab != label_ids[j])).sum())
-    return n_off, n_under
-
-
 def overlay(rgb: np.ndarray, lines: list[np.ndarray]) -> np.ndarray:
     out = (0.6 * rgb).astype(np.uint8)[..., ::-1].copy()
     rng = np.random.default_rng(3)
@@ -130,6 +111,99 @@ def overlay(rgb: np.ndarray, lines: list[np.ndarray]) -> np.ndarray:
         for e in (pts[0, 0], pts[-1, 0]):
             cv2.circle(out, tuple(int(x) for x in e), 5, col, -1)
     return out
+
+
+def _pct(num: float, den: float) -> float:
+    return 100.0 * num / den if den else float("nan")
+
+
+def print_tables(rows: list[dict], splits: list[str], methods: list[str]) -> None:
+    """Per split and all: the counts and medians of the issue's metric, then the hidden
+    samples' checks against the labels and where the samples off their cable lie."""
+    hdr = (
+        f"{'split':5s} {'method':18s} {'n':>4s} {'count ok%':>9s} {'cov med%':>8s} "
+        f"{'cov mean%':>9s} {'prec med%':>9s} {'prec mean%':>10s} {'ms med':>7s} "
+        f"{'cpu med':>7s} {'seen prec med%':>14s}"
+    )
+    hdr2 = (
+        f"{'split':5s} {'method':18s} {'prec med%':>9s} {'seen prec med%':>14s} "
+        f"{'hidden%':>7s} {'hid on other%':>13s} {'hid joins%':>10s} {'spans joined':>12s} "
+        f"{'prec checked med%':>17s}"
+    )
+    groups = [*splits, "all"]
+
+    def pick(name: str, split: str) -> list[dict]:
+        return [x for x in rows if x["method"] == name and (split == "all" or x["split"] == split)]
+
+    print(f"\n{hdr}")
+    for split in groups:
+        for name in methods:
+            r = pick(name, split)
+            if not r:
+                continue
+            med = {
+                k: float(np.median([x[k] for x in r]))
+                for k in r[0]
+                if k not in ("split", "image", "method")
+            }
+            mean = {
+                k: float(np.mean([x[k] for x in r]))
+                for k in ("count_right", "coverage", "precision")
+            }
+            print(
+                f"{split:5s} {name:18s} {len(r):4d} {100 * mean['count_right']:9.1f} "
+                f"{100 * med['coverage']:8.2f} {100 * mean['coverage']:9.2f} "
+                f"{100 * med['precision']:9.2f} {100 * mean['precision']:10.2f} "
+                f"{med['wall_ms']:7.1f} {med['cpu_ms']:7.1f} "
+                f"{100 * med['precision_visible']:14.2f}"
+            )
+    print(
+        "\nHidden samples (inferred under another cable), pooled over the photos: share of all "
+        "matched samples;\nof them on another cable's label; in a span whose two sides lie on "
+        "the matched cable's label;\nspans joined / spans; 'prec checked': the plain precision "
+        "with each hidden sample scored by\nthose checks (on its skeleton or on another label, "
+        "and joining the right pieces) instead of its\ndistance to the cut label skeleton "
+        "(median of photos; the issue's metric is 'prec').\n"
+    )
+    print(hdr2)
+    for split in groups:
+        for name in methods:
+            r = pick(name, split)
+            if not r:
+                continue
+            tot = {
+                k: sum(x[k] for x in r)
+                for k in (
+                    "n_hidden",
+                    "n_hidden_on_other",
+                    "n_hidden_joined",
+                    "n_spans",
+                    "n_spans_joined",
+                )
+            }
+            print(
+                f"{split:5s} {name:18s} {100 * np.median([x['precision'] for x in r]):9.2f} "
+                f"{100 * np.median([x['precision_visible'] for x in r]):14.2f} "
+                f"{_pct(tot['n_hidden'], sum(x['n_matched'] for x in r)):7.2f} "
+                f"{_pct(tot['n_hidden_on_other'], tot['n_hidden']):13.1f} "
+                f"{_pct(tot['n_hidden_joined'], tot['n_hidden']):10.1f} "
+                f"{tot['n_spans_joined']:5d}/{tot['n_spans']:<6d} "
+                f"{100 * np.median([x['precision_checked'] for x in r]):17.2f}"
+            )
+    print("\nSamples off their matched skeleton (> tol), by where they lie (all | visible only):")
+    print(f"{'split':5s} {'method':18s} {'off':>6s} " + " ".join(f"{k:>17s}" for k in OFF_KINDS))
+    for split in groups:
+        for name in methods:
+            r = pick(name, split)
+            if not r:
+                continue
+            n_all = sum(x["n_off"] for x in r)
+            cells = []
+            for k in OFF_KINDS:
+                a = sum(x[f"off_all_{k}"] for x in r)
+                v = sum(x[f"off_seen_{k}"] for x in r)
+                cells.append(f"{a:6d} {_pct(a, n_all):4.1f}% |{v:5d}")
+            print(f"{split:5s} {name:18s} {n_all:6d} " + " ".join(f"{c:>17s}" for c in cells))
 
 
 def main() -> int:
@@ -166,10 +240,11 @@ def main() -> int:
                     cv2.resize(photo.rgb, (w, h), interpolation=cv2.INTER_AREA),
                     cv2.resize(photo.labels, (w, h), interpolation=cv2.INTER_NEAREST),
                 )
-            truths = [
-                np.column_stack(np.nonzero(skeletonize(m))[::-1]) for m in photo.cable_masks()
-            ]
+            masks = photo.cable_masks()
+            skels = [skeletonize(m) for m in masks]
+            truths = [np.column_stack(np.nonzero(sk)[::-1]) for sk in skels]
             label_ids = [int(k) for k in np.unique(photo.labels) if k > 0]
+            radius = float(np.median([radius_px(m, sk) for m, sk in zip(masks, skels)]))
             mask = photo.union_mask
             for name, run in methods.items():
                 t0, c0 = time.perf_counter(), time.process_time()
@@ -182,24 +257,35 @@ def main() -> int:
                     if under
                     else s.precision
                 )
-                n_off, n_off_under = off_samples(
-                    lines, truths, photo.labels, label_ids, s.matches, args.tol
+                hidden = under if under else [np.zeros(len(x), bool) for x in lines]
+                u = score_underpasses(
+                    lines, hidden, truths, photo.labels, label_ids, s.matches, radius, args.tol
                 )
                 rows.append(
-                    (
-                        split,
-                        photo.name,
-                        name,
-                        s.count_right,
-                        s.coverage,
-                        s.precision,
-                        wall,
-                        cpu,
-                        vis,
-                        s.n_pred,
-                        s.n_true,
-                        n_off,
-                        n_off_under,
+                    dict(
+                        split=split,
+                        image=photo.name,
+                        method=name,
+                        count_right=s.count_right,
+                        coverage=s.coverage,
+                        precision=s.precision,
+                        wall_ms=wall,
+                        cpu_ms=cpu,
+                        precision_visible=vis,
+                        n_pred=s.n_pred,
+                        n_true=s.n_true,
+                        n_off=sum(u.off_all.values()),
+                        n_off_under_other=u.off_all["other_label"],
+                        precision_checked=u.precision_checked,
+                        n_matched=u.n_hidden + u.n_seen,
+                        n_hidden=u.n_hidden,
+                        n_hidden_on_other=u.n_hidden_on_other,
+                        n_hidden_joined=u.n_hidden_joined,
+                        n_hidden_agree=u.n_hidden_agree,
+                        n_spans=u.n_spans,
+                        n_spans_joined=u.n_spans_joined,
+                        **{f"off_seen_{k}": v for k, v in u.off_seen.items()},
+                        **{f"off_all_{k}": v for k, v in u.off_all.items()},
                     )
                 )
                 if args.show_failures and (
@@ -219,42 +305,12 @@ def main() -> int:
         f"mBEST DLO photos ({size}), union mask given, tolerance {args.tol:g} px; load average "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     )
-    hdr = (
-        f"{'split':5s} {'method':18s} {'n':>4s} {'count ok%':>9s} {'cov med%':>8s} "
-        f"{'cov mean%':>9s} {'prec med%':>9s} {'prec mean%':>10s} {'ms med':>7s} "
-        f"{'cpu med':>7s} {'seen prec med%':>14s}"
-    )
-    for split in [*args.splits, "all"]:
-        print(f"\n{hdr}" if split == args.splits[0] else "", end="")
-        for name in args.methods:
-            r = [x for x in rows if x[2] == name and (split == "all" or x[0] == split)]
-            if not r:
-                continue
-            a = np.array([x[3:9] for x in r], dtype=float)
-            print(
-                f"\n{split:5s} {name:18s} {len(r):4d} {100 * a[:, 0].mean():9.1f} "
-                f"{100 * np.median(a[:, 1]):8.2f} {100 * a[:, 1].mean():9.2f} "
-                f"{100 * np.median(a[:, 2]):9.2f} {100 * a[:, 2].mean():10.2f} "
-                f"{np.median(a[:, 3]):7.1f} {np.median(a[:, 4]):7.1f} "
-                f"{100 * np.median(a[:, 5]):14.2f}",
-                end="",
-            )
-    print()
-    for name in args.methods:
-        r = [x for x in rows if x[2] == name]
-        n_off, n_under = sum(x[11] for x in r), sum(x[12] for x in r)
-        print(
-            f"{name}: {n_off} samples off their cable, {100 * n_under / max(n_off, 1):.1f} % of "
-            "them on another cable's label (under it: the labels hold only the top cable)"
-        )
-    if args.csv:
+    print_tables(rows, args.splits, args.methods)
+    if args.csv and rows:
         with args.csv.open("w") as fh:
-            fh.write(
-                "split,image,method,count_right,coverage,precision,wall_ms,cpu_ms,"
-                "precision_visible,n_pred,n_true,n_off,n_off_under_other\n"
-            )
+            fh.write(",".join(rows[0]) + "\n")
             for r in rows:
-                fh.write(",".join(str(x) for x in r) + "\n")
+                fh.write(",".join(str(x) for x in r.values()) + "\n")
     return 0
 
 
