@@ -485,7 +485,10 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
 
 
 def crossing_layers(
-    inst: CableInstances, rgb: np.ndarray, min_delta_e: float = 6.0
+    inst: CableInstances,
+    rgb: np.ndarray,
+    min_delta_e: float = 6.0,
+    cable_mask: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """Which samples of each centreline pass *under* another cable at a crossing.
 
@@ -496,8 +499,10 @@ def crossing_layers(
     Strands of one colour stay undecided (no sample flagged). Only the lower
     strand's samples within the upper one's half-width (plus half a pixel) of its
     centreline are flagged: the bridge across the crossing starts a little before
-    the upper cable's edge, where the lower one is still seen. Returns one bool
-    array per centreline.
+    the upper cable's edge, where the lower one is still seen. With ``cable_mask``
+    that half-width is the upper strand's own (the median distance to the background
+    on its skeleton pixels beside the crossing: cables of one photo differ in width),
+    else the instances' radius. Returns one bool array per centreline.
     """
     img = np.asarray(rgb)
     h, w = img.shape[:2]
@@ -513,15 +518,26 @@ def crossing_layers(
     used: set[int] = set()
     reach = int(np.ceil(3 * r))
 
-    def colour(k: int, a: int, b: int) -> np.ndarray | None:
+    mask = None if cable_mask is None else _check_mask(cable_mask)
+
+    def beside(k: int, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """(v, u) of the strand's skeleton samples within ``reach`` of its run."""
         line, flags = inst.centerlines_px[k], inst.bridged[k]
         idx = np.r_[max(0, a - reach) : a, b : min(len(line), b + reach)]
         idx = idx[~flags[idx]]
-        if idx.size == 0:
-            return None
         uv = np.rint(line[idx]).astype(int)
-        u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
-        return _lab_at(img, v, u).mean(axis=0)
+        return np.clip(uv[:, 1], 0, h - 1), np.clip(uv[:, 0], 0, w - 1)
+
+    def colour(k: int, a: int, b: int) -> np.ndarray | None:
+        v, u = beside(k, a, b)
+        return _lab_at(img, v, u).mean(axis=0) if v.size else None
+
+    def half_width(k: int, a: int, b: int) -> float:
+        if mask is None:
+            return r
+        v, u = beside(k, a, b)
+        wid = _half_width_at(mask, v, u, int(np.ceil(3 * r)) + 2)
+        return float(np.median(wid)) if wid.size else r
 
     for i in range(len(runs)):
         if i in used:
@@ -549,5 +565,6 @@ def crossing_layers(
         top = inst.centerlines_px[upper[0]]
         top = top[max(0, upper[1] - reach) : upper[2] + reach]  # the upper strand there
         gap = np.linalg.norm(inst.centerlines_px[k][a:b, None] - top[None], axis=2).min(axis=1)
-        under[k][a:b] = gap <= r + 0.5  # under the upper cable's width, not beside it
+        half = half_width(*upper[:3])
+        under[k][a:b] = gap <= half + 0.5  # under the upper cable's width, not beside it
     return under

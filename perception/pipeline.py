@@ -687,7 +687,7 @@ def centerlines_from_mask(
     under = None
     if layers and rgb is not None and len(inst):
         with timer.stage("layers"):
-            under = crossing_layers(inst, rgb)
+            under = crossing_layers(inst, rgb, cable_mask=mask)
     return CenterlineResult(inst, groups, mask, timer.ms, "" if len(inst) else NO_CABLE, under)
 
 

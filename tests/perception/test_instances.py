@@ -248,6 +248,36 @@ def test_the_cable_under_a_crossing_is_flagged_hidden_there_only():
     assert all(plain.visible_px(i).all() for i in range(len(plain.centerlines_px)))
 
 
+def test_the_hidden_span_is_as_long_as_the_upper_cable_is_wide_not_the_median_cable():
+    """A thin red cable under a thick blue one (and a second thin cable, so the median
+    width is the thin one's): the red samples flagged hidden span the blue cable's own
+    width, not the photo's median cable width."""
+    thin, thick = 7, 17
+    red = _cable(np.array([320.0, 240.0]), 0.0, 0.0)
+    blue = _cable(np.array([320.0, 240.0]), np.pi / 2, 0.0, half=200.0)
+    other = _cable(np.array([320.0, 420.0]), 0.0, 0.0, half=150.0)
+    rgb = np.full((H, W, 3), 20, np.uint8)
+    mask = np.zeros((H, W), np.uint8)
+    for c, col, wid in (
+        (red, (200, 40, 30), thin),
+        (other, (200, 40, 30), thin),
+        (blue, (30, 60, 210), thick),
+    ):  # blue drawn on top
+        pts = np.rint(c).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(rgb, [pts], False, col, wid, cv2.LINE_AA)
+        cv2.polylines(mask, [pts], False, 1, wid, cv2.LINE_AA)
+    res = centerlines_from_mask(rgb, mask > 0, layers=True)
+    truths = [np.rint(c).astype(int) for c in (red, blue, other)]
+    s = score_instances(res.centerlines_px, truths, tol_px=3.0)
+    assert s.count_right, (s.n_pred, s.n_true)
+    i_red = {t: i for i, t in s.matches}[0]
+    spans = res.hidden_spans(i_red)
+    assert len(spans) == 1
+    a, b = spans[0]
+    hidden_len = np.linalg.norm(np.diff(res.centerlines_px[i_red][a:b], axis=0), axis=1).sum()
+    assert 0.8 * thick < hidden_len < 1.3 * thick, hidden_len
+
+
 def _arc(centre_tip: np.ndarray, radius: float, th0: float, th1: float) -> np.ndarray:
     """An arc leaving ``centre_tip`` along +u at th = 0 and turning towards +v."""
     th = np.linspace(th0, th1, 400)
