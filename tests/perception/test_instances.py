@@ -18,7 +18,8 @@ from perception.instances import (
     separate_instances,
 )
 from perception.pipeline import centerlines_from_mask
-from perception.skeleton import skeletonize
+from perception.skeleton import radius_px, skeletonize
+from perception.underpass_metrics import score_underpasses
 
 H, W = 480, 640
 WIDTH_PX = 9
@@ -194,20 +195,33 @@ PHOTOS = ["S1/img0", "S1/img5", "S2/img0", "S2/img5", "S3/img0", "S3/img5"]
 )
 @pytest.mark.parametrize("name", PHOTOS)
 def test_real_photos_every_cable_separated(name):
-    """Real photos, given the true union mask: every cable separated, >= 98.5 % of each
-    labelled skeleton covered, >= 97.8 % of the output on the right cable (3 px), and
+    """Real photos, given the true union mask: every cable separated, >= 98.9 % of each
+    labelled skeleton covered, >= 98.1 % of the output on the right cable (3 px), and
     >= 99.5 % of the samples the method says it sees (the labels hold only the cable on
-    top at a crossing: the lower one's samples there are off its label)."""
+    top at a crossing: the lower one's samples there are off its label). Checked against
+    the labels instead, every span inferred under another cable joins two pieces of the
+    right cable, no sample lies off every label, and the precision with hidden samples so
+    checked is >= 99.5 %."""
     split, stem = name.split("/")
     photo = load_mbest_photo(DATASET / split / f"{stem}.jpg")
-    truths = [np.column_stack(np.nonzero(skeletonize(m))[::-1]) for m in photo.cable_masks()]
+    masks = photo.cable_masks()
+    skels = [skeletonize(m) for m in masks]
+    truths = [np.column_stack(np.nonzero(sk)[::-1]) for sk in skels]
     res = centerlines_from_mask(photo.rgb, photo.union_mask, layers=True)
     s = score_instances(res.centerlines_px, truths, tol_px=3.0)
     assert s.count_right, (s.n_pred, s.n_true)
-    assert s.coverage >= 0.985 and s.precision >= 0.978, (s.coverage, s.precision)
+    assert s.coverage >= 0.989 and s.precision >= 0.981, (s.coverage, s.precision)
     under = [~res.visible_px(i) for i in range(len(res.centerlines_px))]
     seen = score_instances(res.centerlines_px, truths, 3.0, under).precision
     assert seen >= 0.995, seen
+    ids = [int(k) for k in np.unique(photo.labels) if k > 0]
+    radius = float(np.median([radius_px(m, sk) for m, sk in zip(masks, skels, strict=True)]))
+    u = score_underpasses(
+        res.centerlines_px, under, truths, photo.labels, ids, s.matches, radius, 3.0
+    )
+    assert u.n_spans_joined == u.n_spans, (u.n_spans_joined, u.n_spans)
+    assert u.off_all["background"] == 0, u.off_all
+    assert u.precision_checked >= 0.995, u.precision_checked
 
 
 def _two_colour_crossing() -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
