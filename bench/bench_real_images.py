@@ -54,7 +54,7 @@ from app.datasets import (  # noqa: E402
 )
 from perception.instance_metrics import score_instances  # noqa: E402
 from perception.skeleton import radius_px, skeletonize  # noqa: E402
-from perception.underpass_metrics import OFF_KINDS, score_underpasses  # noqa: E402
+from perception.underpass_metrics import MISS_KINDS, OFF_KINDS, score_underpasses  # noqa: E402
 
 Method = Callable[[np.ndarray, np.ndarray], list[np.ndarray]]
 
@@ -205,6 +205,22 @@ def print_tables(rows: list[dict], splits: list[str], methods: list[str]) -> Non
                 cells.append(f"{a:6d} {_pct(a, n_all):4.1f}% |{v:5d}")
             print(f"{split:5s} {name:18s} {n_all:6d} " + " ".join(f"{c:>17s}" for c in cells))
 
+    print(
+        "\nSkeleton pixels coverage misses (> tol from the matched prediction), by where they lie:"
+    )
+    print(
+        f"{'split':5s} {'method':18s} {'missed':>6s} " + " ".join(f"{k:>19s}" for k in MISS_KINDS)
+    )
+    for split in groups:
+        for name in methods:
+            r = pick(name, split)
+            if not r:
+                continue
+            n = {k: sum(x[f"missed_{k}"] for x in r) for k in MISS_KINDS}
+            tot = sum(n.values())
+            cells = " ".join(f"{f'{n[k]:6d} {_pct(n[k], tot):5.1f}%':>19s}" for k in MISS_KINDS)
+            print(f"{split:5s} {name:18s} {tot:6d} {cells}")
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -286,6 +302,7 @@ def main() -> int:
                         n_spans_joined=u.n_spans_joined,
                         **{f"off_seen_{k}": v for k, v in u.off_seen.items()},
                         **{f"off_all_{k}": v for k, v in u.off_all.items()},
+                        **{f"missed_{k}": v for k, v in u.missed.items()},
                     )
                 )
                 if args.show_failures and (

@@ -18,7 +18,11 @@ and splits the samples off their matched skeleton (farther than ``tol_px``) by w
 they lie, first match wins: on another cable's label; beside a cut (within a radius
 plus ``tol_px`` of another cable's label); at a tip (within two radii of an end of
 the prediction); on the matched cable's own label elsewhere (self-crossings, strands
-merged side by side); on the background (outside every label: off the cable).
+merged side by side); on the background (outside every label: off the cable). The
+matched skeleton pixels farther than ``tol_px`` from their prediction (what coverage
+misses) are split likewise: beside a cut; near an end of the skeleton (two radii
+plus ``tol_px``: a tip's skeleton forks into its corners); near a fork of the
+skeleton (three radii: a self-crossing's merged strands); elsewhere.
 
 The plain precision (:func:`perception.instance_metrics.score_instances`) is not
 changed by this module; :attr:`UnderpassScore.precision_checked` is the plain
@@ -37,6 +41,7 @@ from scipy.spatial import cKDTree
 from perception.instance_metrics import densify
 
 OFF_KINDS = ("other_label", "beside_cut", "tip", "own_label", "background")
+MISS_KINDS = ("beside_cut", "skeleton_end", "skeleton_fork", "elsewhere")
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,7 @@ class UnderpassScore:
     n_seen_on: int
     off_seen: dict[str, int] = field(default_factory=dict)  # visible samples off, by kind
     off_all: dict[str, int] = field(default_factory=dict)  # every sample off, by kind
+    missed: dict[str, int] = field(default_factory=dict)  # matched skeleton px not covered
 
     @property
     def precision(self) -> float:
@@ -69,6 +75,21 @@ class UnderpassScore:
         pieces of the matched cable), off otherwise; visible samples as plain."""
         on = self.n_on - self.n_hidden_on + self.n_hidden_agree
         return on / max(self.n_samples, 1)
+
+
+def _skeleton_nodes(pixels: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """(ends, forks) ``(u, v)`` of a skeleton given as pixels: 1 and >= 3 neighbours."""
+    img = np.zeros(shape, np.uint8)
+    img[pixels[:, 1], pixels[:, 0]] = 1
+    nb = cv2.filter2D(img, -1, np.ones((3, 3), np.float32), borderType=cv2.BORDER_CONSTANT) - 1
+    count = nb[pixels[:, 1], pixels[:, 0]]
+    return pixels[count == 1], pixels[count >= 3]
+
+
+def _near(points: np.ndarray, nodes: np.ndarray, dist: float) -> np.ndarray:
+    if nodes.shape[0] == 0:
+        return np.zeros(points.shape[0], bool)
+    return cKDTree(nodes).query(points)[0] <= dist
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -130,6 +151,7 @@ def score_underpasses(
     seam = int(np.ceil(tol_px))
     kinds = {k: 0 for k in OFF_KINDS}
     off_seen, off_all = dict(kinds), dict(kinds)
+    missed = {k: 0 for k in MISS_KINDS}
     n_samples = n_on = 0
     c = dict(hid=0, hid_on=0, other=0, joined=0, agree=0, spans=0, spans_j=0, seen=0, seen_on=0)
     dense_all = {}
@@ -148,9 +170,22 @@ def score_underpasses(
         other = (lab != 0) & (lab != label_ids[j])
         others_mask = ((lab_img != 0) & (lab_img != label_ids[j])).astype(np.uint8)
         near_other = np.zeros(pts.shape[0], bool)
+        truth = np.asarray(truths[j]).reshape(-1, 2).astype(int)
+        miss = truth[cKDTree(pts).query(truth)[0] > tol_px]
+        miss_cut = np.zeros(miss.shape[0], bool)
         if others_mask.any():
             dist = cv2.distanceTransform(1 - others_mask, cv2.DIST_L2, 5)
             near_other = dist[uv[:, 1], uv[:, 0]] <= r + tol_px
+            miss_cut = dist[miss[:, 1], miss[:, 0]] <= r + tol_px
+        if miss.shape[0]:
+            ends, forks = _skeleton_nodes(truth, (h, w))
+            miss_kind = np.select(
+                [miss_cut, _near(miss, ends, 2 * r + tol_px), _near(miss, forks, 3 * r)],
+                [0, 1, 2],
+                default=3,
+            )
+            for k, name in enumerate(MISS_KINDS):
+                missed[name] += int((miss_kind == k).sum())
         joined = np.zeros(pts.shape[0], bool)
         for a, b in _runs(hid):
             c["spans"] += 1
@@ -187,4 +222,5 @@ def score_underpasses(
         c["seen_on"],
         off_seen,
         off_all,
+        missed,
     )

@@ -8,7 +8,7 @@ import pytest
 
 from perception.instance_metrics import score_instances
 from perception.skeleton import skeletonize
-from perception.underpass_metrics import OFF_KINDS, score_underpasses
+from perception.underpass_metrics import MISS_KINDS, OFF_KINDS, score_underpasses
 
 N = 200
 HALF = 5  # half-width (px) of the drawn cables
@@ -66,6 +66,10 @@ def test_a_hidden_span_that_joins_two_pieces_of_its_cable_agrees_with_the_labels
     assert u.off_seen["beside_cut"] > 0  # the visible samples before the cut skeleton's end
     assert u.off_all["background"] == 0
     assert sum(u.off_all.values()) == u.n_samples - u.n_on  # both predictions matched
+    truths, _ = _truths(lab)
+    n_gt = sum(len(t) for t in truths)
+    assert sum(u.missed.values()) == round((1.0 - plain.coverage) * n_gt)
+    assert u.missed["elsewhere"] == 0  # the skeletons curl only at the cut and the tips
 
 
 def test_a_hidden_span_that_emerges_on_another_cable_does_not_join_the_right_pieces():
@@ -87,6 +91,7 @@ def test_off_kinds_are_a_partition_of_the_off_samples():
     _, u = _score(lab)
     assert set(u.off_all) == set(OFF_KINDS) == set(u.off_seen)
     assert all(u.off_seen[k] <= u.off_all[k] for k in OFF_KINDS)
+    assert set(u.missed) == set(MISS_KINDS)
 
 
 def test_bad_input_is_named():
