@@ -18,7 +18,8 @@ from perception.instances import (
     separate_instances,
 )
 from perception.pipeline import centerlines_from_mask
-from perception.skeleton import skeletonize
+from perception.skeleton import radius_px, skeletonize
+from perception.underpass_metrics import score_underpasses
 
 H, W = 480, 640
 WIDTH_PX = 9
@@ -194,20 +195,33 @@ PHOTOS = ["S1/img0", "S1/img5", "S2/img0", "S2/img5", "S3/img0", "S3/img5"]
 )
 @pytest.mark.parametrize("name", PHOTOS)
 def test_real_photos_every_cable_separated(name):
-    """Real photos, given the true union mask: every cable separated, >= 98.5 % of each
-    labelled skeleton covered, >= 97.8 % of the output on the right cable (3 px), and
+    """Real photos, given the true union mask: every cable separated, >= 98.9 % of each
+    labelled skeleton covered, >= 98.1 % of the output on the right cable (3 px), and
     >= 99.5 % of the samples the method says it sees (the labels hold only the cable on
-    top at a crossing: the lower one's samples there are off its label)."""
+    top at a crossing: the lower one's samples there are off its label). Checked against
+    the labels instead, every span inferred under another cable joins two pieces of the
+    right cable, no sample lies off every label, and the precision with hidden samples so
+    checked is >= 99.5 %."""
     split, stem = name.split("/")
     photo = load_mbest_photo(DATASET / split / f"{stem}.jpg")
-    truths = [np.column_stack(np.nonzero(skeletonize(m))[::-1]) for m in photo.cable_masks()]
+    masks = photo.cable_masks()
+    skels = [skeletonize(m) for m in masks]
+    truths = [np.column_stack(np.nonzero(sk)[::-1]) for sk in skels]
     res = centerlines_from_mask(photo.rgb, photo.union_mask, layers=True)
     s = score_instances(res.centerlines_px, truths, tol_px=3.0)
     assert s.count_right, (s.n_pred, s.n_true)
-    assert s.coverage >= 0.985 and s.precision >= 0.978, (s.coverage, s.precision)
+    assert s.coverage >= 0.989 and s.precision >= 0.981, (s.coverage, s.precision)
     under = [~res.visible_px(i) for i in range(len(res.centerlines_px))]
     seen = score_instances(res.centerlines_px, truths, 3.0, under).precision
     assert seen >= 0.995, seen
+    ids = [int(k) for k in np.unique(photo.labels) if k > 0]
+    radius = float(np.median([radius_px(m, sk) for m, sk in zip(masks, skels, strict=True)]))
+    u = score_underpasses(
+        res.centerlines_px, under, truths, photo.labels, ids, s.matches, radius, 3.0
+    )
+    assert u.n_spans_joined == u.n_spans, (u.n_spans_joined, u.n_spans)
+    assert u.off_all["background"] == 0, u.off_all
+    assert u.precision_checked >= 0.995, u.precision_checked
 
 
 def _two_colour_crossing() -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
@@ -246,6 +260,36 @@ def test_the_cable_under_a_crossing_is_flagged_hidden_there_only():
     assert len(line_blue) == len(res.visible_px(by_truth[1]))
     plain = centerlines_from_mask(rgb, mask)  # without layers: every sample seen
     assert all(plain.visible_px(i).all() for i in range(len(plain.centerlines_px)))
+
+
+def test_the_hidden_span_is_as_long_as_the_upper_cable_is_wide_not_the_median_cable():
+    """A thin red cable under a thick blue one (and a second thin cable, so the median
+    width is the thin one's): the red samples flagged hidden span the blue cable's own
+    width, not the photo's median cable width."""
+    thin, thick = 7, 17
+    red = _cable(np.array([320.0, 240.0]), 0.0, 0.0)
+    blue = _cable(np.array([320.0, 240.0]), np.pi / 2, 0.0, half=200.0)
+    other = _cable(np.array([320.0, 420.0]), 0.0, 0.0, half=150.0)
+    rgb = np.full((H, W, 3), 20, np.uint8)
+    mask = np.zeros((H, W), np.uint8)
+    for c, col, wid in (
+        (red, (200, 40, 30), thin),
+        (other, (200, 40, 30), thin),
+        (blue, (30, 60, 210), thick),
+    ):  # blue drawn on top
+        pts = np.rint(c).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(rgb, [pts], False, col, wid, cv2.LINE_AA)
+        cv2.polylines(mask, [pts], False, 1, wid, cv2.LINE_AA)
+    res = centerlines_from_mask(rgb, mask > 0, layers=True)
+    truths = [np.rint(c).astype(int) for c in (red, blue, other)]
+    s = score_instances(res.centerlines_px, truths, tol_px=3.0)
+    assert s.count_right, (s.n_pred, s.n_true)
+    i_red = {t: i for i, t in s.matches}[0]
+    spans = res.hidden_spans(i_red)
+    assert len(spans) == 1
+    a, b = spans[0]
+    hidden_len = np.linalg.norm(np.diff(res.centerlines_px[i_red][a:b], axis=0), axis=1).sum()
+    assert 0.8 * thick < hidden_len < 1.3 * thick, hidden_len
 
 
 def _arc(centre_tip: np.ndarray, radius: float, th0: float, th1: float) -> np.ndarray:
