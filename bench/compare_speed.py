@@ -5,8 +5,9 @@ Two worker processes, one per tree, each importing its own tree's code, get the
 same inputs in turn (the order alternating), so both see the same machine load.
 Each worker measures CPU time (``time.process_time``: this process, all its
 threads) of the whole call and of each pipeline stage (the pipeline's own stage
-timer, read in CPU time), and a digest of the outputs: the two trees must give
-the same digest on every input (bit-identical outputs), or the run says where not.
+timer, read in CPU time; a stage run inside another counts once, as its own), and
+a digest of the outputs: the two trees must give the same digest on every input
+(bit-identical outputs), or the run says where not.
 
     python bench/compare_speed.py --baseline a6741ed [--photos 30] [--repeat 3]
         [--size 480x640] [--scenes cs1_clear ...] [--no-3d] [--no-2d]
@@ -62,7 +63,13 @@ def _worker() -> int:
         finally:
             cpu[name] = cpu.get(name, 0.0) + 1e3 * (time.process_time() - c0)
 
-    pipeline._Timer.stage = stage
+    # a tree whose timer has a clock (stages nested in others counted once) reads it in
+    # CPU time; an older tree's timer is replaced by the same timer in CPU time
+    own_clock = hasattr(pipeline._Timer, "clock")
+    if own_clock:
+        pipeline._Timer.clock = staticmethod(time.process_time)
+    else:
+        pipeline._Timer.stage = stage
     photos: dict[str, LabelledPhoto] = {}
     frames: dict[str, object] = {}
     for line in sys.stdin:
@@ -101,7 +108,8 @@ def _worker() -> int:
             total = 1e3 * (time.process_time() - c0)
             out = [res.cable_mask] + [c.points for c in res.cables]
             out += [c.spline.samples for c in res.cables if c.spline is not None]
-        print(json.dumps({"total": total, "stages": dict(cpu), "digest": _digest(out)}), flush=True)
+        stages = dict(res.timings_ms) if own_clock else dict(cpu)
+        print(json.dumps({"total": total, "stages": stages, "digest": _digest(out)}), flush=True)
     return 0
 
 

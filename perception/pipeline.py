@@ -176,16 +176,28 @@ class PipelineResult:
 
 
 class _Timer:
+    """Time per named stage (ms, ``clock``: wall time). A stage run inside another (the
+    stages ``find_clusters`` runs on a cluster it splits) counts as its own stage and
+    not also as the outer one's: the stages add up to the whole."""
+
+    clock = staticmethod(time.perf_counter)
+
     def __init__(self) -> None:
         self.ms: dict[str, float] = {}
+        self._inner: list[float] = []  # per open stage: the time of the stages inside it
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
-        t0 = time.perf_counter()
+        t0 = self.clock()
+        self._inner.append(0.0)
         try:
             yield
         finally:
-            self.ms[name] = self.ms.get(name, 0.0) + 1e3 * (time.perf_counter() - t0)
+            dt = self.clock() - t0
+            inner = self._inner.pop()
+            self.ms[name] = self.ms.get(name, 0.0) + 1e3 * (dt - inner)
+            if self._inner:
+                self._inner[-1] += dt
 
 
 def fit_support_plane(
@@ -224,9 +236,15 @@ def support_plane(
 @dataclass(frozen=True)
 class FoundClusters(Clusters):
     """The clusters of ``ClusterCables``; in default mode one per cable instance (its
-    pixels, shared with the other cable at a crossing) and the instances themselves."""
+    pixels, shared with the other cable at a crossing) and the instances themselves.
+
+    ``stages``: per cluster, its stages after clustering (:class:`ClusterResult`) where
+    :func:`split_by_cables` already ran them on exactly this mask (a colour cluster of
+    one cable), else None; :func:`run_visual_pipeline` takes them instead of running the
+    same stages again."""
 
     instances: CableInstances | None = None
+    stages: tuple[ClusterResult | None, ...] = ()
 
 
 def find_clusters(
@@ -237,6 +255,7 @@ def find_clusters(
     camera_pose: np.ndarray,
     p: VisualParams,
     depth_m: np.ndarray | None = None,
+    timer: _Timer | None = None,
 ) -> FoundClusters:
     """``ClusterCables``: the cables of the processed cable mask.
 
@@ -253,7 +272,8 @@ def find_clusters(
     skeletonised and traced on its own (:func:`cluster_stages`). On the simulated case
     studies topology is still less accurate than colour (cs1_clear centreline 1.39 vs
     1.03 mm, cs2_occluded 1.24 vs 1.09 mm), so colour stays the 3-D default; the
-    ``twins`` scene (two identical cables) needs topology."""
+    ``twins`` scene (two identical cables) needs topology. ``timer`` times the stages
+    run on each cluster while splitting (:func:`run_visual_pipeline`'s)."""
     if p.partition not in ("colour", "topology"):
         raise ValueError(f"partition must be 'colour' or 'topology', got {p.partition!r}")
     mask = np.asarray(cable_mask, dtype=bool)
@@ -269,11 +289,14 @@ def find_clusters(
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
             c = give_blended_seams(c, rgb)
-            parts = [split_by_cables(m, depth_m, K, camera_pose, plane, p) for m in c.masks]
+            split = [_split_by_cables(m, depth_m, K, camera_pose, plane, p, timer) for m in c.masks]
+            parts = [ms for ms, _ in split]
             c = Clusters(
                 [m for ms in parts for m in ms],
                 np.asarray([c.centres_lab[i] for i, ms in enumerate(parts) for _ in ms]),
             )
+            stages = tuple(cr for ms, cr in split for _ in ms)
+            return FoundClusters(c.masks, c.centres_lab, stages=stages)
         return FoundClusters(c.masks, c.centres_lab)
     instances = separate_instances(mask, rgb, "default", p.instance_params())
     groups = link_across_gaps(instances, mask, rgb, p.instance_params())
@@ -296,15 +319,33 @@ def split_by_cables(
     crossing belong to both), so each cable is traced on its own and the tree, which fits
     one spline per cluster, reconstructs each (two cables of one colour). A cluster of one
     cable comes back unchanged."""
+    return _split_by_cables(cluster_mask, depth_m, K, camera_pose, plane, p)[0]
+
+
+def _split_by_cables(
+    cluster_mask: np.ndarray,
+    depth_m: np.ndarray | None,
+    K: np.ndarray,
+    camera_pose: np.ndarray,
+    plane: Plane,
+    p: VisualParams,
+    timer: _Timer | None = None,
+) -> tuple[list[np.ndarray], ClusterResult | None]:
+    """:func:`split_by_cables`, and the cluster's stages when it comes back unchanged
+    (None when it was split: each part's stages are its own)."""
+    timer = timer or _Timer()
     mask = np.asarray(cluster_mask, dtype=bool)
-    skel = skeletonize(mask)
     pose = np.asarray(camera_pose, dtype=np.float64)
-    radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
-    o = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p).ordering
+    with timer.stage("skeleton"):
+        skel = skeletonize(mask)
+    with timer.stage("to_point_cloud"):
+        radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
+    stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer)
+    o = stages.ordering
     curves = [o.chain_points(c) for c in range(len(o.chains))]
     curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
     if len(curves) < 2:
-        return [mask]
+        return [mask], stages
     dist = []
     for c in curves:
         line = np.full(mask.shape, 255, np.uint8)
@@ -314,7 +355,7 @@ def split_by_cables(
     d = np.stack(dist)
     nearest = np.argmin(d, axis=0)
     r_px = max(1.0, radius_px(mask, skel))
-    return [mask & ((nearest == i) | (d[i] <= r_px)) for i in range(len(curves))]
+    return [mask & ((nearest == i) | (d[i] <= r_px)) for i in range(len(curves))], None
 
 
 def cable_radius_m(
@@ -555,15 +596,19 @@ def run_visual_pipeline(
                 seg.support_mask if seg is not None else ~mask, depth_m, K, pose, p
             )
     with timer.stage("clustering"):
-        clusters = find_clusters(rgb, mask, plane, K, pose, p, depth_m)
+        clusters = find_clusters(rgb, mask, plane, K, pose, p, depth_m, timer)
     results: list[ClusterResult] = []
     cables: list[CableResult] = []
     for ci, cmask in enumerate(clusters.masks):
-        with timer.stage("skeleton"):
-            skel = skeletonize(cmask)
-        with timer.stage("to_point_cloud"):
-            radius = cable_radius_m(cmask, skel, depth_m, K, pose, plane)
-        cr = cluster_stages(cmask, skel, depth_m, K, pose, plane, radius, p, timer)
+        done = clusters.stages[ci] if clusters.stages else None
+        if done is not None:  # split_by_cables ran this cluster's stages already
+            cr = done
+        else:
+            with timer.stage("skeleton"):
+                skel = skeletonize(cmask)
+            with timer.stage("to_point_cloud"):
+                radius = cable_radius_m(cmask, skel, depth_m, K, pose, plane)
+            cr = cluster_stages(cmask, skel, depth_m, K, pose, plane, radius, p, timer)
         results.append(cr)
         with timer.stage("bspline"):
             cables.extend(_cables_of(ci, cr, K, pose, p))
