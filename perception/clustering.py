@@ -226,7 +226,16 @@ def merge_embedded(
     k_width = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1,) * 2)
 
     def dilated(m: np.ndarray, k: np.ndarray) -> np.ndarray:
-        return cv2.dilate(m.astype(np.uint8), k) > 0
+        """``cv2.dilate(m, k) > 0``, on the mask's bounding box grown by the kernel's
+        reach (outside it the dilation is empty): the same pixels, a smaller image."""
+        m8 = m.astype(np.uint8)
+        x, y, bw, bh = cv2.boundingRect(m8)
+        out = np.zeros(m.shape, bool)
+        if bw and bh:
+            r = k.shape[0] // 2
+            box = np.s_[max(0, y - r) : y + bh + r, max(0, x - r) : x + bw + r]
+            out[box] = cv2.dilate(m8[box], k) > 0
+        return out
 
     near = [dilated(m, k_width) for m in sub]
     changed = True
@@ -299,30 +308,34 @@ def give_blended_seams(
     lab = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y1, x0:x1], np.uint8), cv2.COLOR_RGB2LAB)
     cent = np.asarray(clusters.centres_lab, float) * w
     near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
-    moves: list[tuple[int, np.ndarray, int, int]] = []
+    moves: list[tuple[int, tuple[slice, slice], np.ndarray, int, int]] = []
     for k, m in enumerate(sub):
         m8 = m.astype(np.uint8)
         thin = m & ~(cv2.morphologyEx(m8, cv2.MORPH_OPEN, k_open) > 0)
-        n, labels = cv2.connectedComponents(thin.astype(np.uint8), connectivity=8)
-        for c in range(1, n):
-            piece = labels == c
-            others = [j for j in range(len(sub)) if j != k and (piece & near[j]).any()]
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            thin.astype(np.uint8), connectivity=8
+        )
+        for c in range(1, n):  # each piece within its bounding box
+            bx, by, bw, bh = (int(v) for v in stats[c, :4])
+            box = np.s_[by : by + bh, bx : bx + bw]
+            piece = labels[box] == c
+            others = [j for j in range(len(sub)) if j != k and (piece & near[j][box]).any()]
             if len(others) < 2:
                 continue
-            x = lab[piece].astype(float).mean(axis=0) * w
+            x = lab[box][piece].astype(float).mean(axis=0) * w
             best = min(
                 ((_to_segment(x, cent[i], cent[j]), i, j) for i in others for j in others if i < j),
             )
             if best[0] < float(np.linalg.norm(x - cent[k])):
-                moves.append((k, piece, best[1], best[2]))
+                moves.append((k, box, piece, best[1], best[2]))
     if not moves:
         return clusters
     dist = [cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for m in sub]
-    for k, piece, i, j in moves:
-        to_i = piece & (dist[i] <= dist[j])
-        sub[k] &= ~piece
-        sub[i] |= to_i
-        sub[j] |= piece & ~to_i
+    for k, box, piece, i, j in moves:
+        to_i = piece & (dist[i][box] <= dist[j][box])
+        sub[k][box] &= ~piece
+        sub[i][box] |= to_i
+        sub[j][box] |= piece & ~to_i
     out = []
     for m in sub:
         full = np.zeros(union.shape, dtype=bool)

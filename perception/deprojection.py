@@ -8,7 +8,6 @@ much higher than usual a cable's pass lies where it crosses over a cable.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -168,9 +167,7 @@ def crossing_lift(
     if np.isfinite(h).all():  # no NaN: the plain median is the same, without masked arrays
         hf = np.median(win, axis=1)
     else:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
-            hf = np.nanmedian(win, axis=1)
+        hf = _row_nanmedian(win)
     base = float(np.nanmedian(h))
     excess = np.nan_to_num(hf - base, nan=0.0)
     high = excess > radius_m
@@ -183,3 +180,16 @@ def crossing_lift(
         if i > 0 and j < n and arc[j - 1] - arc[i] >= min_run_radii * radius_m:
             lift[i:j] = np.clip(excess[i:j], 0.0, 2.0 * radius_m)
     return lift
+
+
+def _row_nanmedian(rows: np.ndarray) -> np.ndarray:
+    """``np.nanmedian(rows, axis=1)`` (NaN for an all-NaN row, without its warning), by one
+    sort of the rows (NaNs sort last) and the middle one or two of each row's finite
+    values: the same numbers, without the masked-array path numpy takes for short rows."""
+    s = np.sort(rows, axis=1)
+    k = np.count_nonzero(~np.isnan(rows), axis=1)
+    lo = np.take_along_axis(s, (np.maximum(k - 1, 0) // 2)[:, None], axis=1)[:, 0]
+    hi = np.take_along_axis(s, np.minimum(k // 2, rows.shape[1] - 1)[:, None], axis=1)[:, 0]
+    out = (lo + hi) / 2
+    out[k == 0] = np.nan
+    return out
