@@ -38,6 +38,19 @@ from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rg
 _SQUARES = np.arange(256, dtype=np.float32) ** 2
 
 
+def _median_u8(values: np.ndarray) -> np.ndarray:
+    """``np.median(values, axis=0)`` of (N, C) uint8 values (float64, the mean of the two
+    middle values for even N) from each column's 256-bin histogram instead of a sort."""
+    n = values.shape[0]
+    out = np.empty(values.shape[1])
+    for c in range(values.shape[1]):
+        cum = np.cumsum(np.bincount(values[:, c], minlength=256))
+        lo = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
+        hi = int(np.searchsorted(cum, n // 2, side="right"))
+        out[c] = (lo + hi) / 2
+    return out
+
+
 def _robust_sigma(heights: np.ndarray) -> float:
     """1.4826 x the median absolute height: the spread of a plane's inliers about it."""
     return 1.4826 * float(np.median(np.abs(heights))) if len(heights) else 0.0
@@ -93,7 +106,7 @@ class ClassicalSegmenter:
         plane_px = valid_f & (np.abs(height) < min(h_thr, self.ransac_threshold_m))
         stat_sub = plane_px[::4, ::4]
         lab_sub = lab[::4, ::4]
-        ref = np.median(lab_sub[stat_sub] if stat_sub.any() else lab_sub.reshape(-1, 3), axis=0)
+        ref = _median_u8(lab_sub[stat_sub] if stat_sub.any() else lab_sub.reshape(-1, 3))
         de2 = self._delta_e_squared(lab, ref)
         de_plane = np.sqrt(de2[::4, ::4][stat_sub] if stat_sub.any() else de2[::4, ::4].ravel())
         med = float(np.median(de_plane))
