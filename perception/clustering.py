@@ -73,8 +73,10 @@ def cluster_cables(
             interior = mask
     n = int(interior.sum())
     img = cv2.GaussianBlur(rgb, (blur_px | 1,) * 2, 0) if blur_px > 1 else rgb
-    lab = cv2.cvtColor(np.ascontiguousarray(img, dtype=np.uint8), cv2.COLOR_RGB2LAB)
-    feats = lab[interior].astype(np.float32)
+    # Lab of the interior pixels only (a per-pixel conversion: the same values as
+    # converting the whole box, for a fraction of its pixels)
+    px = np.ascontiguousarray(np.asarray(img, dtype=np.uint8)[interior]).reshape(-1, 1, 3)
+    feats = cv2.cvtColor(px, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float32)
     w = np.array([lightness_weight, 1.0, 1.0], dtype=np.float32)
     rng = np.random.default_rng(seed)
     sample = rng.choice(n, size=min(n, max_samples), replace=False)
