@@ -70,8 +70,13 @@ def fit_plane(
     num_iterations: int = 500,
     viewpoint: np.ndarray | None = None,
     seed: int = 0,
+    probability: float = 0.99999999,
 ) -> Plane:
     """Fit the dominant plane of ``points`` (N, 3) with open3d RANSAC.
+
+    RANSAC stops early once ``probability`` is reached that one of its samples was all
+    inliers (open3d's adaptive bound, from the best inlier ratio so far; the default is
+    open3d's own), at most after ``num_iterations``.
 
     The inliers are refined by a least-squares fit (SVD). The normal is
     oriented toward ``viewpoint`` (the camera centre, in the points' frame);
@@ -97,6 +102,7 @@ def fit_plane(
             distance_threshold=distance_threshold_m,
             ransac_n=ransac_n,
             num_iterations=num_iterations,
+            probability=probability,
         )
     finally:
         o3d.utility.set_max_threads(threads)

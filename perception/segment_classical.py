@@ -62,6 +62,9 @@ class ClassicalSegmenter:
 
     ransac_threshold_m: float = 0.003
     ransac_iterations: int = 150
+    # RANSAC stops once it is this sure that one of its samples was all inliers: with
+    # the support at ~60 % of the cloud that is ~40 samples, not open3d's default ~85
+    ransac_probability: float = 0.9999
     cloud_step_px: int = 12
     min_height_m: float = 0.0015
     max_height_m: float = 0.025
@@ -181,7 +184,11 @@ class ClassicalSegmenter:
 
         def fit(sel: np.ndarray, threshold: float) -> Plane:
             p = fit_plane(
-                pts[sel], threshold, num_iterations=self.ransac_iterations, seed=self.seed
+                pts[sel],
+                threshold,
+                num_iterations=self.ransac_iterations,
+                seed=self.seed,
+                probability=self.ransac_probability,
             )
             return Plane(p.point, p.normal, sel[p.inliers])
 

@@ -47,6 +47,27 @@ def test_fit_plane_finds_tilted_plane_among_outliers_and_orients_normal_to_viewp
     assert below.normal @ normal < 0
 
 
+def test_fit_plane_stopping_at_a_lower_probability_finds_the_same_plane():
+    """The segmenter's RANSAC stops at 99.99 % (fewer samples): on a support that is
+    ~55 % of the cloud it still finds the plane, within the noise of the full run's."""
+    rng = np.random.default_rng(2)
+    pts, normal = _tilted_plane_points(rng, 3000)
+    pts = np.vstack([pts, rng.uniform([0.2, -0.2, 0.1], [0.6, 0.2, 0.2], (1800, 3))])
+    full = fit_plane(pts, 0.003, viewpoint=np.array([0.4, 0.0, 0.6]))
+    for seed in range(5):
+        quick = fit_plane(
+            pts,
+            0.003,
+            viewpoint=np.array([0.4, 0.0, 0.6]),
+            probability=0.9999,
+            num_iterations=150,
+            seed=seed,
+        )
+        assert np.degrees(np.arccos(min(1.0, abs(quick.normal @ normal)))) < 0.3
+        assert abs(full.signed_distance(quick.point[None])[0]) < 0.0005
+        assert quick.inliers.size > 0.95 * full.inliers.size
+
+
 def test_fit_plane_rejects_bad_shapes():
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         fit_plane(np.zeros((10, 2)))
