@@ -3,12 +3,15 @@ they replace give (the speed work of issue 11 keeps outputs bit-identical)."""
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
 import pytest
+from synth_scenes import curve_px, make_scene
 
 from perception.deprojection import _row_nanmedian
+from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
 from perception.segment_classical import _median_u8
 
 
@@ -35,3 +38,33 @@ def test_median_u8_is_numpys_median(n):
         v = rng.integers(0, top, (n, 3)).astype(np.uint8)
         got, want = _median_u8(v), np.median(v, axis=0)
         assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
+    """Default mode's ClusterCables runs each colour cluster's stages to see whether it
+    holds several cables; a cluster left whole keeps them, and the pipeline gives exactly
+    what running them again (process_cluster) gives, with each stage timed once."""
+    scene = make_scene(
+        [curve_px("wave"), curve_px("wave_low")], [(25, 25, 28), (30, 70, 170)], seed=8
+    )
+    p = VisualParams()
+    t0 = time.perf_counter()
+    res = run_visual_pipeline(scene.rgb, scene.depth_m, scene.K, scene.camera_pose, p)
+    whole_ms = 1e3 * (time.perf_counter() - t0)
+    assert len(res.clusters.stages) == len(res.cluster_results) == 2
+    for mask, done, cr in zip(
+        res.clusters.masks, res.clusters.stages, res.cluster_results, strict=True
+    ):
+        assert done is cr  # taken, not run again
+        again = process_cluster(mask, scene.depth_m, scene.K, scene.camera_pose, res.plane, p)
+        assert again.radius_m == cr.radius_m
+        for a, b in (
+            (again.points_skeleton, cr.points_skeleton),
+            (again.points_proj, cr.points_proj),
+        ):
+            assert np.array_equal(a, b)
+        assert np.array_equal(again.ordering.endpoints, cr.ordering.endpoints)
+    t = res.timings_ms
+    assert {"clustering", "skeleton", "trace_skeleton", "to_point_cloud", "endpoints"} <= set(t)
+    assert all(v >= 0 for v in t.values())
+    assert sum(t.values()) <= whole_ms  # stages nested in "clustering" are not counted twice
