@@ -62,9 +62,10 @@ class ClassicalSegmenter:
 
     ransac_threshold_m: float = 0.003
     ransac_iterations: int = 150
-    # RANSAC stops once it is this sure that one of its samples was all inliers: with
-    # the support at ~60 % of the cloud that is ~40 samples, not open3d's default ~85
-    ransac_probability: float = 0.9999
+    # RANSAC stops once it is this sure that one of its samples was all inliers (open3d's
+    # default). 0.9999 takes ~40 samples instead of ~85 with the support at ~60 % of the
+    # cloud (support plane 9.5 -> 7.0 ms) but moves cs2_occluded's masks in a full run
+    ransac_probability: float = 0.99999999
     cloud_step_px: int = 12
     min_height_m: float = 0.0015
     max_height_m: float = 0.025
