@@ -9,7 +9,10 @@ Outputs stored (every array, exactly):
 * the photo segmenter (:func:`perception.segment_photo.segment_photo`) on the same
   photos (the mask) and the 2-D path on its mask;
 * the whole 3-D pipeline (classical segmentation, 1280 x 720) on the case-study scenes
-  and ``twins``, in ``paper`` and ``default`` mode and with ``partition="topology"``:
+  and ``twins`` (``--scenes``) rendered at their camera pose and, with ``--cell-frames``,
+  on the frame a full run acquires (the simulated cell's camera: calibration error,
+  noise seed; a change can leave the first alone and move the second), in ``paper`` and
+  ``default`` mode and with ``partition="topology"``:
   the segmentation masks, the plane, every cluster's mask, skeleton and stage clouds,
   every cable's points, spline samples and centreline in pixels.
 
@@ -78,25 +81,45 @@ def photos_2d(out: dict[str, np.ndarray], every: int) -> None:
                 _put_2d(out, f"2d/{photo.name}/photo", centerlines_from_mask(photo.rgb, seg))
 
 
-def scenes_3d(out: dict[str, np.ndarray], scenes: list[str]) -> None:
+def _rendered(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb, depth, K, world_T_camera) of the scene rendered at its camera pose."""
     from robot.sim.renderer import Renderer
     from robot.sim.scene import load_scene
     from robot.sim.world import World
 
+    scene = load_scene(name)
+    pose = scene.camera.world_T_camera
+    pose = pose() if callable(pose) else pose
+    f = Renderer(World.from_scene(scene)).render(pose)
+    return f.rgb, f.depth_m, f.K, f.world_T_camera
+
+
+def _acquired(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The frame a full run's ``AcquireImage`` gets: the simulated cell's camera (the
+    configuration's seed, its calibration error, the pose the application believes)."""
+    from app.cell import build_sim_cell
+    from app.config import load_config
+
+    cfg = load_config()
+    cell = build_sim_cell(cfg, name, cfg.sim.seed)
+    cell.connect()
+    try:
+        f = cell.camera.capture()
+    finally:
+        cell.close()
+    return f.rgb, f.depth_m, f.K, f.camera_pose
+
+
+def scenes_3d(out: dict[str, np.ndarray], scenes: list[str], prefix: str = "3d") -> None:
     for name in scenes:
-        scene = load_scene(name)
-        pose = scene.camera.world_T_camera
-        pose = pose() if callable(pose) else pose
-        frame = Renderer(World.from_scene(scene)).render(pose)
+        rgb, depth_m, K, pose = (_acquired if prefix == "3dcell" else _rendered)(name)
         for label, params in (
             ("paper", VisualParams(mode="paper")),
             ("default", VisualParams()),
             ("topology", VisualParams(partition="topology")),
         ):
-            res = run_visual_pipeline(
-                frame.rgb, frame.depth_m, frame.K, frame.world_T_camera, params
-            )
-            key = f"3d/{name}/{label}"
+            res = run_visual_pipeline(rgb, depth_m, K, pose, params)
+            key = f"{prefix}/{name}/{label}"
             out[f"{key}/cable_mask_seg"] = res.segmentation.cable_mask
             out[f"{key}/support_mask_seg"] = res.segmentation.support_mask
             out[f"{key}/cable_mask"] = res.cable_mask
@@ -120,7 +143,11 @@ def scenes_3d(out: dict[str, np.ndarray], scenes: list[str]) -> None:
 
 def compare(new: dict[str, np.ndarray], path: Path, parts: set[str]) -> int:
     old = {k: v for k, v in np.load(path, allow_pickle=False).items() if k.split("/")[0] in parts}
-    old = {k: v for k, v in old.items() if k.split("/")[0] != "3d" or k.split("/")[1] in parts}
+    old = {
+        k: v
+        for k, v in old.items()
+        if k.split("/")[0] not in ("3d", "3dcell") or k.split("/")[1] in parts
+    }
     bad = 0
     for k in sorted(set(old) | set(new)):
         if k not in new or k not in old:
@@ -150,16 +177,24 @@ def main() -> int:
     ap.add_argument("--every", type=int, default=8, help="every N-th photo of each split")
     ap.add_argument("--scenes", nargs="*", default=list(SCENES))
     ap.add_argument("--no-photos", action="store_true")
+    ap.add_argument(
+        "--cell-frames",
+        action="store_true",
+        help="also the frames a full run acquires (the simulated cell's camera)",
+    )
     args = ap.parse_args()
     out: dict[str, np.ndarray] = {}
     if not args.no_photos:
         photos_2d(out, args.every)
     scenes_3d(out, args.scenes)
+    if args.cell_frames:
+        scenes_3d(out, args.scenes, "3dcell")
     if args.save:
         np.savez_compressed(args.save, **out)
         print(f"{len(out)} arrays stored in {args.save}")
         return 0
     parts = {"3d", *args.scenes} | (set() if args.no_photos else {"2d"})
+    parts |= {"3dcell"} if args.cell_frames else set()
     return compare(out, args.compare, parts)
 
 
