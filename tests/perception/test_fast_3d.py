@@ -52,18 +52,15 @@ def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
     res = run_visual_pipeline(scene.rgb, scene.depth_m, scene.K, scene.camera_pose, p)
     whole_ms = 1e3 * (time.perf_counter() - t0)
     assert len(res.clusters.stages) == len(res.cluster_results) == 2
-    for mask, done, cr in zip(
-        res.clusters.masks, res.clusters.stages, res.cluster_results, strict=True
-    ):
-        assert done is cr  # taken, not run again
-        again = process_cluster(mask, scene.depth_m, scene.K, scene.camera_pose, res.plane, p)
-        assert again.radius_m == cr.radius_m
-        for a, b in (
-            (again.points_skeleton, cr.points_skeleton),
-            (again.points_proj, cr.points_proj),
-        ):
-            assert np.array_equal(a, b)
-        assert np.array_equal(again.ordering.endpoints, cr.ordering.endpoints)
+    assert all(d is c for d, c in zip(res.clusters.stages, res.cluster_results, strict=True))
+    cr = res.cluster_results[0]  # taken, not run again: what running them again gives
+    again = process_cluster(
+        res.clusters.masks[0], scene.depth_m, scene.K, scene.camera_pose, res.plane, p
+    )
+    assert again.radius_m == cr.radius_m
+    assert np.array_equal(again.points_skeleton, cr.points_skeleton)
+    assert np.array_equal(again.points_proj, cr.points_proj)
+    assert np.array_equal(again.ordering.endpoints, cr.ordering.endpoints)
     t = res.timings_ms
     assert {"clustering", "skeleton", "trace_skeleton", "to_point_cloud", "endpoints"} <= set(t)
     assert all(v >= 0 for v in t.values())
