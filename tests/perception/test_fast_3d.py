@@ -1,0 +1,67 @@
+"""The cheaper forms of the 3-D pipeline's operations give exactly what the operations
+they replace give (the speed work of issue 11 keeps outputs bit-identical)."""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+import pytest
+from synth_scenes import curve_px, make_scene
+
+from perception.deprojection import _row_nanmedian
+from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
+from perception.segment_classical import _median_u8
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_row_nanmedian_is_numpys_nanmedian(seed):
+    rng = np.random.default_rng(seed)
+    h = rng.normal(0.003, 0.002, 300)
+    if seed % 2:
+        h = np.round(h, 4)  # ties
+    h[rng.random(h.size) < 0.15 * seed] = np.nan  # up to 75 % NaN: all-NaN windows too
+    rows = np.lib.stride_tricks.sliding_window_view(np.pad(h, 3, mode="edge"), 7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        want = np.nanmedian(rows, axis=1)
+    got = _row_nanmedian(rows)
+    assert np.array_equal(got, want, equal_nan=True)
+    assert seed < 4 or np.isnan(got).any()  # the heavily masked ones hold all-NaN rows
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 57, 1000])
+def test_median_u8_is_numpys_median(n):
+    rng = np.random.default_rng(n)
+    for top in (1, 2, 17, 256):  # few values (ties) to the full range
+        v = rng.integers(0, top, (n, 3)).astype(np.uint8)
+        got, want = _median_u8(v), np.median(v, axis=0)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
+    """Default mode's ClusterCables runs each colour cluster's stages to see whether it
+    holds several cables; a cluster left whole keeps them, and the pipeline gives exactly
+    what running them again (process_cluster) gives, with each stage timed once."""
+    scene = make_scene(
+        [curve_px("wave"), curve_px("wave_low")], [(25, 25, 28), (30, 70, 170)], seed=8
+    )
+    p = VisualParams()
+    t0 = time.perf_counter()
+    res = run_visual_pipeline(scene.rgb, scene.depth_m, scene.K, scene.camera_pose, p)
+    whole_ms = 1e3 * (time.perf_counter() - t0)
+    assert len(res.clusters.stages) == len(res.cluster_results) == 2
+    assert all(d is c for d, c in zip(res.clusters.stages, res.cluster_results, strict=True))
+    cr = res.cluster_results[0]  # taken, not run again: what running them again gives
+    again = process_cluster(
+        res.clusters.masks[0], scene.depth_m, scene.K, scene.camera_pose, res.plane, p
+    )
+    assert again.radius_m == cr.radius_m
+    assert np.array_equal(again.points_skeleton, cr.points_skeleton)
+    assert np.array_equal(again.points_proj, cr.points_proj)
+    assert np.array_equal(again.ordering.endpoints, cr.ordering.endpoints)
+    t = res.timings_ms
+    assert {"clustering", "skeleton", "trace_skeleton", "to_point_cloud", "endpoints"} <= set(t)
+    assert all(v >= 0 for v in t.values())
+    assert sum(t.values()) <= whole_ms  # stages nested in "clustering" are not counted twice
