@@ -24,7 +24,7 @@ extends a skeleton's end straight on to the tip, which overshoots a square cut).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import cv2
@@ -32,6 +32,7 @@ import numpy as np
 
 from perception.clustering import cluster_cables, same_colour
 from perception.gap_curvature import arc_residuals_rad, end_shape
+from perception.mask_distance import MaskDistance, window_distance
 from perception.skeleton import radius_px, skeletonize
 from perception.skeleton_graph import trace_skeleton
 
@@ -66,6 +67,8 @@ class CableInstances:
     radius_px: float
     crossings_px: np.ndarray  # (C, 2)
     skeleton: np.ndarray  # (H, W) bool, of all the cable pixels used
+    # default mode: the cable mask's distance to the background (shared with the gaps)
+    distance: MaskDistance | None = field(default=None, compare=False, repr=False)
 
     def __len__(self) -> int:
         return len(self.centerlines_px)
@@ -116,12 +119,14 @@ def separate_instances(
     h, w = mask.shape
     skel_all = np.zeros(mask.shape, bool)
     radius = 0.0
+    distance = None
     for part in parts:
         skel = skeletonize(part)
         if not skel.any():
             continue
         skel_all |= skel
-        r = radius_px(part, skel)
+        dist = MaskDistance(part)
+        r = radius_px(part, skel, dist)
         radius = max(radius, r)
         trace = trace_skeleton(skel, r)
         min_len = p.min_length_radii * max(r, 1.0)
@@ -134,7 +139,7 @@ def separate_instances(
             )
             chain, flags = chain[inside], flags[inside]  # tips extended past the border
             if mode == "default":
-                chain, flags = _clip_tips(chain, flags, part, r, p)
+                chain, flags = _clip_tips(chain, flags, part, r, p, dist)
             if (
                 chain.shape[0] >= 2
                 and np.linalg.norm(np.diff(chain, axis=0), axis=1).sum() >= min_len
@@ -143,12 +148,19 @@ def separate_instances(
                 bridged.append(flags)
         if trace.crossings.size:
             crossings.append(trace.crossings)
+        if mode == "default":
+            distance = dist
     cross = np.vstack(crossings) if crossings else np.zeros((0, 2))
-    return CableInstances(lines, bridged, radius, cross, skel_all)
+    return CableInstances(lines, bridged, radius, cross, skel_all, distance)
 
 
 def _clip_tips(
-    chain: np.ndarray, flags: np.ndarray, mask: np.ndarray, r: float, p: InstanceParams
+    chain: np.ndarray,
+    flags: np.ndarray,
+    mask: np.ndarray,
+    r: float,
+    p: InstanceParams,
+    dist: MaskDistance | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cut each end of a chain back to where the cable is at least
     ``tip_inset_radii`` radii from the background (the tracer extends a free end
@@ -171,7 +183,7 @@ def _clip_tips(
             continue
         uv = np.rint(chain[idx]).astype(int)
         u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
-        thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2)
+        thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2, dist)
         ok = thick >= p.tip_inset_radii * r
         first = int(np.argmax(ok)) if ok.any() else 0  # the first sample thick enough
         keep[idx[:first]] = False
@@ -211,17 +223,14 @@ def _behind(
     return v[ok], u[ok]
 
 
-def _half_width_at(mask: np.ndarray, v: np.ndarray, u: np.ndarray, pad: int) -> np.ndarray:
-    """Distance to the background (px) at pixels (v, u) of the mask, computed on the
-    window around them only."""
-    if v.size == 0:
-        return np.zeros(0)
-    h, w = mask.shape
-    r0, c0 = max(0, int(v.min()) - pad), max(0, int(u.min()) - pad)
-    r1, c1 = min(h, int(v.max()) + pad + 1), min(w, int(u.max()) + pad + 1)
-    win = np.pad(mask[r0:r1, c0:c1], 1).astype(np.uint8)
-    dist = cv2.distanceTransform(win, cv2.DIST_L2, 5)[1:-1, 1:-1]
-    return dist[v - r0, u - c0]
+def _half_width_at(
+    mask: np.ndarray, v: np.ndarray, u: np.ndarray, pad: int, dist: MaskDistance | None = None
+) -> np.ndarray:
+    """Distance to the background (px) at pixels (v, u) of the mask, as computed on the
+    window around them (``pad``) only; read from ``dist`` (the mask's) when given."""
+    if dist is not None:
+        return dist.windowed(v, u, pad)
+    return window_distance(mask, v, u, pad)
 
 
 def _lab_at(rgb: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -297,22 +306,30 @@ def link_across_gaps(
     mask = _check_mask(cable_mask)
     n = len(inst.centerlines_px)
     r = max(inst.radius_px, 1.0)
-    ends = _free_ends(
-        inst.centerlines_px, inst.bridged, mask, None if rgb is None else np.asarray(rgb), r, p
-    )
+    dist = inst.distance
+    if dist is None or not (dist.mask is mask or np.array_equal(dist.mask, mask)):
+        dist = MaskDistance(mask)
+    img = None if rgb is None else np.asarray(rgb)
+    ends = _free_ends(inst.centerlines_px, inst.bridged, mask, img, r, p, dist)
     cands = _gap_candidates(ends, mask, r, p)
     link = _choose_links(cands, ends, n, p)
     return _walk_groups(link, n)
 
 
-def _full_width(line: np.ndarray, flags: np.ndarray, mask: np.ndarray, half: float) -> np.ndarray:
+def _full_width(
+    line: np.ndarray,
+    flags: np.ndarray,
+    mask: np.ndarray,
+    half: float,
+    dist: MaskDistance | None = None,
+) -> np.ndarray:
     """Per sample of a chain: a skeleton pixel (not drawn past it) where the cable is
     full width (its inscribed circle touches both sides, not a cut or a tip: there
     the skeleton bends into the corners)."""
     h, w = mask.shape
     uv = np.rint(line).astype(int)
     u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
-    thick = _half_width_at(mask, v, u, int(np.ceil(2 * half)) + 2)
+    thick = _half_width_at(mask, v, u, int(np.ceil(2 * half)) + 2, dist)
     return ~np.asarray(flags, bool) & (thick >= 0.85 * half)
 
 
@@ -323,6 +340,7 @@ def _free_ends(
     rgb: np.ndarray | None,
     r: float,
     p: InstanceParams,
+    dist: MaskDistance | None = None,
 ) -> list[_End]:
     """The chains' ends away from the image border, with the half-width and (with
     ``rgb``) the colour of the mask just behind each tip, and the tangent and
@@ -345,10 +363,10 @@ def _free_ends(
             ):
                 continue
             v, u = _behind(mask, tip, d, span)
-            wid = _half_width_at(mask, v, u, pad)
+            wid = _half_width_at(mask, v, u, pad, dist)
             col = _lab_at(rgb, v, u).mean(axis=0) if rgb is not None and v.size else None
             half = float(np.median(wid)) if wid.size else r
-            shape = end_shape(line, last, 2.0 * span, _full_width(line, flags, mask, half))
+            shape = end_shape(line, last, 2.0 * span, _full_width(line, flags, mask, half, dist))
             ends.append(_End(k, last, tip, d, half, col, shape))
     return ends
 

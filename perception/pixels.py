@@ -19,3 +19,13 @@ def nonzero_rc(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     flat = np.flatnonzero(a)
     rows = flat // a.shape[1]
     return rows, flat - rows * a.shape[1]
+
+
+def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(row0, col0, row1, col1) inclusive of a bool mask's pixels, None when empty
+    (row and column reductions: cheaper than listing the pixels)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    return int(rows[0]), int(cols[0]), int(rows[-1]), int(cols[-1])

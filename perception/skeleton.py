@@ -2,21 +2,13 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from skimage.morphology import skeletonize as _sk_skeletonize
 
-from perception.pixels import nonzero_rc
+from perception.mask_distance import MaskDistance
+from perception.pixels import bounding_box, nonzero_rc
 
-
-def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    """(row0, col0, row1, col1) inclusive of a bool mask's pixels, None when empty
-    (row and column reductions: cheaper than listing the pixels)."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
-        return None
-    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
-    return int(rows[0]), int(cols[0]), int(rows[-1]), int(cols[-1])
+__all__ = ["bounding_box", "radius_px", "skeleton_pixels", "skeletonize"]
 
 
 def skeletonize(mask: np.ndarray) -> np.ndarray:
@@ -40,19 +32,13 @@ def skeleton_pixels(skel: np.ndarray) -> np.ndarray:
     return np.column_stack([u, v])
 
 
-def radius_px(mask: np.ndarray, skel: np.ndarray) -> float:
-    """Median half-width (px) of the mask along its skeleton (distance transform)."""
-    box = bounding_box(np.asarray(skel, dtype=bool))
-    if box is None:
+def radius_px(mask: np.ndarray, skel: np.ndarray, distance: MaskDistance | None = None) -> float:
+    """Median half-width (px) of the mask along its skeleton (distance transform, as
+    on the skeleton's bounding box plus a margin of 66 px of the mask around it);
+    ``distance``: the mask's :class:`MaskDistance`, when the caller has one."""
+    rows, cols = nonzero_rc(np.asarray(skel, dtype=bool))
+    if rows.size == 0:
         return 0.0
-    r0, c0 = max(0, box[0] - 2), max(0, box[1] - 2)
-    r1, c1 = box[2] + 3, box[3] + 3
-    # on the skeleton's bounding box (+ a margin of the mask around it)
-    m = np.asarray(mask, dtype=bool)
-    pad = 64
-    R0, C0 = max(0, r0 - pad), max(0, c0 - pad)
-    sub = cv2.copyMakeBorder(  # background around the window
-        m[R0 : r1 + pad, C0 : c1 + pad].astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0
-    )
-    dist = cv2.distanceTransform(sub, cv2.DIST_L2, 5)[1:-1, 1:-1]
-    return float(np.median(dist[skel[R0 : r1 + pad, C0 : c1 + pad]]))
+    if distance is None:
+        distance = MaskDistance(np.asarray(mask, dtype=bool))
+    return float(np.median(distance.windowed(rows, cols, 66)))
