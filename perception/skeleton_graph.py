@@ -13,6 +13,7 @@ even at a shallow angle, stays one chain with its two true ends.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -108,12 +109,16 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
         if ends.size == 0:  # a closed loop
             paths.append(rc)
             continue
-        rolled = np.roll(rc, -int(ends[0]), axis=0)
+        e0 = int(ends[0])
         if ends.size == 1:  # a single pixel or a degenerate path
-            paths.append(rolled[:1])
+            paths.append(rc[e0 : e0 + 1])
             continue
         other = int((ends[1] - ends[0]) % rc.shape[0])
-        paths.append(_shortcut(rolled[: other + 1]))
+        # the walk from end e0 to the other end, wrapping round the contour's start
+        walk = rc[e0 : e0 + other + 1]
+        if walk.shape[0] < other + 1:
+            walk = np.concatenate([walk, rc[: other + 1 - walk.shape[0]]])
+        paths.append(_shortcut(walk))
     return _raster_ordered(paths, m.shape[1])
 
 
@@ -177,13 +182,56 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
     """Regions around the junction pixels: their dilation by a disk of ``cut_radius``,
     one label per 8-connected piece (0 outside, 1..n), and the (n, 2) (row, col)
     centroid of each."""
+    labels, cents, _ = _regions_around(junction.shape, *nonzero_rc(junction), cut_radius)
+    return labels, cents
+
+
+def _regions_around(
+    shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, cut_radius: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_junction_regions` of the junction pixels (rows, cols), and the flat
+    indices of the region pixels. The pieces come from the junction pixels, not from
+    labelling the image: two disks touch (8-connected) when their centres are apart by
+    an offset of the disk dilated by itself and a 3 x 3 square; a piece whose disks
+    the image's edge cuts is checked by labelling its own small window. (Which label
+    a piece gets is not OpenCV's order; nothing downstream depends on it.)"""
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
-    region = _dilate_pixels(junction.shape, *nonzero_rc(junction), disk)
-    n, labels = cv2.connectedComponents(region, connectivity=8)
-    # centroids by bincount over the few region pixels (what OpenCV's WithStats computes,
-    # sums of integer coordinates over the area, at a fraction of its cost)
-    rows, cols = nonzero_rc(region)
-    lab = labels[rows, cols]
+    if rows.size > 400:  # many junction pixels: label the image
+        region = _dilate_pixels(shape, rows, cols, disk)
+        n, labels = cv2.connectedComponents(region, connectivity=8)
+        flat = np.flatnonzero(region)
+        return labels, _centroids(labels, flat, shape[1], n), flat
+    kr, kc = np.nonzero(disk)
+    dr, dc = cut_radius - kr, cut_radius - kc
+    h, w = shape
+    labels = np.zeros(shape, np.int32)
+    if rows.size == 0:
+        return labels, np.zeros((0, 2)), np.zeros(0, np.intp)
+    groups = _touching_groups(rows, cols, _touch_table(cut_radius))
+    r = rows[:, None] + dr[None, :]
+    c = cols[:, None] + dc[None, :]
+    ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    n = 0
+    pieces = []  # (flat indices of the region pixels) per piece
+    for g in groups:
+        flat = np.unique(r[g][ok[g]] * w + c[g][ok[g]])
+        if len(g) > 1 and not ok[g].all():  # cut by the edge: label its window
+            pieces.extend(_split_window(flat, w))
+        else:
+            pieces.append(flat)
+    for flat in pieces:
+        n += 1
+        labels.ravel()[flat] = n
+    flat = np.concatenate(pieces)
+    return labels, _centroids(labels, flat, w, n + 1), flat
+
+
+def _centroids(labels: np.ndarray, flat: np.ndarray, width: int, n: int) -> np.ndarray:
+    """(n - 1, 2) (row, col) centroid of labels 1..n-1 over the pixels ``flat``
+    (sums of integer coordinates: exact in any order)."""
+    lab = labels.ravel()[flat]
+    rows = flat // width
+    cols = flat - rows * width
     area = np.bincount(lab, minlength=n)[1:]
     cents = np.column_stack(
         [
@@ -191,7 +239,63 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
             np.bincount(lab, cols, minlength=n)[1:] / area,
         ]
     )
-    return labels, cents.reshape(-1, 2)
+    return cents.reshape(-1, 2)
+
+
+@functools.cache
+def _touch_table(cut_radius: int) -> np.ndarray:
+    """Bool (4R + 3)^2 table, centre at (2R + 1, 2R + 1): the offsets between two disk
+    centres at which the disks overlap or touch (8-connected)."""
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    size = 4 * cut_radius + 3
+    img = np.zeros((size, size), np.uint8)
+    img[cut_radius + 1 : 3 * cut_radius + 2, cut_radius + 1 : 3 * cut_radius + 2] = disk
+    table = cv2.dilate(cv2.dilate(img, disk), np.ones((3, 3), np.uint8)) > 0
+    table.flags.writeable = False  # cached: shared by every call
+    return table
+
+
+def _touching_groups(rows: np.ndarray, cols: np.ndarray, table: np.ndarray) -> list[list[int]]:
+    """The junction pixels in groups whose disks touch, each group in row-major
+    order, the groups in the order of their first pixel."""
+    half = table.shape[0] // 2
+    dr = rows[None, :] - rows[:, None]
+    dc = cols[None, :] - cols[:, None]
+    near = (np.abs(dr) <= half) & (np.abs(dc) <= half)
+    ii, jj = np.nonzero(near)
+    touch = table[dr[ii, jj] + half, dc[ii, jj] + half]
+    parent = list(range(rows.size))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in zip(ii[touch].tolist(), jj[touch].tolist(), strict=True):
+        if i < j:
+            a, b = find(i), find(j)
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for i in range(rows.size):
+        groups.setdefault(find(i), []).append(i)
+    return list(groups.values())
+
+
+def _split_window(flat: np.ndarray, width: int) -> list[np.ndarray]:
+    """The 8-connected pieces of the pixels ``flat`` (flat indices, image ``width``
+    wide), labelled on their bounding box."""
+    rows = flat // width
+    cols = flat - rows * width
+    r0, c0 = int(rows.min()), int(cols.min())
+    win = np.zeros((int(rows.max()) - r0 + 1, int(cols.max()) - c0 + 1), np.uint8)
+    win[rows - r0, cols - c0] = 1
+    n, lab = cv2.connectedComponents(win, connectivity=8)
+    if n <= 2:
+        return [flat]
+    at = lab[rows - r0, cols - c0]
+    return [flat[at == k] for k in range(1, n)]
 
 
 def _other_label(labels: np.ndarray, path: np.ndarray, label: int) -> int:
@@ -475,11 +579,12 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     regions' centroids."""
     rows, cols = nonzero_rc(skel)
     fork = _neighbour_counts(skel, rows, cols) >= 3
-    junction = np.zeros(skel.shape, bool)
-    junction[rows[fork], cols[fork]] = True
     cut_radius = int(np.ceil(r)) + 1
-    region_labels, region_centroids = _junction_regions(junction, cut_radius)
-    branch_mask = skel & ~(region_labels > 0)
+    region_labels, region_centroids, region_flat = _regions_around(
+        skel.shape, rows[fork], cols[fork], cut_radius
+    )
+    branch_mask = skel.copy()
+    branch_mask.ravel()[region_flat] = False
     branches: list[_Branch] = []
     for path in _branch_paths(branch_mask):
         end_regions = [_touching_label(region_labels, rc) - 1 for rc in (path[0], path[-1])]

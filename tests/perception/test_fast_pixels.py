@@ -114,3 +114,30 @@ def test_delta_e_squared_is_the_squared_absolute_difference(ref):
     want = ((lab.astype(np.float64) - r) ** 2).sum(axis=2).astype(np.float32)
     got = ClassicalSegmenter._delta_e_squared(lab, np.asarray(ref, float))
     assert got.dtype == np.float32 and np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("cut_radius", [1, 2, 5, 8])
+@pytest.mark.parametrize("n_junctions", [0, 1, 12, 60, 500])
+def test_junction_regions_are_the_labelled_dilation(cut_radius, n_junctions):
+    """The regions around junction pixels, found from the pixels' offsets, are the
+    pieces of the labelled dilation (up to the labels' order), with the same centroids;
+    junctions at the image's edge (the disks cut there) included."""
+    from perception.skeleton_graph import _junction_regions
+
+    rng = np.random.default_rng(cut_radius * 1000 + n_junctions)
+    shape = (70, 90)
+    junction = np.zeros(shape, bool)
+    junction[rng.integers(0, shape[0], n_junctions), rng.integers(0, shape[1], n_junctions)] = True
+    if n_junctions:
+        junction[0, 3] = junction[0, 3 + 2 * cut_radius + 2] = True  # disks touching off-image
+        junction[-1, -1] = True
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    n, want = cv2.connectedComponents(cv2.dilate(junction.astype(np.uint8), disk), connectivity=8)
+    got, cents = _junction_regions(junction, cut_radius)
+    assert got.dtype == np.int32 and cents.shape == (n - 1, 2)
+    assert np.array_equal(got > 0, want > 0)
+    pairs = np.unique(np.column_stack([want[want > 0], got[want > 0]]), axis=0)
+    assert len(pairs) == n - 1 and len(np.unique(pairs[:, 1])) == n - 1  # one to one
+    for old, new in pairs:
+        rr, cc = np.nonzero(want == old)
+        assert np.array_equal(cents[new - 1], [rr.mean(), cc.mean()])
