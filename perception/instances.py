@@ -528,37 +528,37 @@ def crossing_layers(
     if len(runs) < 2:
         return under
     mids = np.array([x[3] for x in runs])
-    used: set[int] = set()
     reach = int(np.ceil(3 * r))
 
-    def colour(k: int, a: int, b: int) -> np.ndarray | None:
+    def colour_pixels(k: int, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
         line, flags = inst.centerlines_px[k], inst.bridged[k]
         idx = np.r_[max(0, a - reach) : a, b : min(len(line), b + reach)]
         idx = idx[~flags[idx]]
-        if idx.size == 0:
-            return None
         uv = np.rint(line[idx]).astype(int)
-        u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
-        return _lab_at(img, v, u).mean(axis=0)
+        return np.clip(uv[:, 1], 0, h - 1), np.clip(uv[:, 0], 0, w - 1)
 
-    for i in range(len(runs)):
-        if i in used:
-            continue
-        d = np.linalg.norm(mids - mids[i], axis=1)
-        d[i] = np.inf
-        for j in sorted(used):
-            d[j] = np.inf
-        j = int(np.argmin(d))
-        if not np.isfinite(d[j]) or d[j] > 2.0 * r:
-            continue
-        used |= {i, j}
+    # the strands meeting at each crossing (nearest free run within two radii), and
+    # the pixels whose colours decide; the colours converted in one call
+    pairs = _crossing_pairs(mids, 2.0 * r)
+    vs: list[np.ndarray] = []
+    us: list[np.ndarray] = []
+    for i, j in pairs:
         c = np.rint(0.5 * (mids[i] + mids[j])).astype(int)
         u0, v0 = np.clip(c[0], 1, w - 2), np.clip(c[1], 1, h - 2)
-        vv, uu = np.mgrid[v0 - 1 : v0 + 2, u0 - 1 : u0 + 2]
-        centre = _lab_at(img, vv.ravel(), uu.ravel()).mean(axis=0)
-        ci, cj = colour(*runs[i][:3]), colour(*runs[j][:3])
-        if ci is None or cj is None:
+        vs.append(np.repeat(np.arange(v0 - 1, v0 + 2), 3))
+        us.append(np.tile(np.arange(u0 - 1, u0 + 2), 3))
+        for v, u in (colour_pixels(*runs[i][:3]), colour_pixels(*runs[j][:3])):
+            vs.append(v)
+            us.append(u)
+    if not pairs:
+        return under
+    lab = _lab_at(img, np.concatenate(vs), np.concatenate(us))
+    bounds = np.cumsum([0] + [v.size for v in vs])
+    for n, (i, j) in enumerate(pairs):
+        parts = [lab[bounds[3 * n + q] : bounds[3 * n + q + 1]] for q in range(3)]
+        if parts[1].shape[0] == 0 or parts[2].shape[0] == 0:
             continue
+        centre, ci, cj = (x.mean(axis=0) for x in parts)
         de_i, de_j = np.linalg.norm(ci - centre), np.linalg.norm(cj - centre)
         if abs(de_i - de_j) < min_delta_e:
             continue
@@ -569,3 +569,22 @@ def crossing_layers(
         gap = np.linalg.norm(inst.centerlines_px[k][a:b, None] - top[None], axis=2).min(axis=1)
         under[k][a:b] = gap <= r + 0.5  # under the upper cable's width, not beside it
     return under
+
+
+def _crossing_pairs(mids: np.ndarray, max_px: float) -> list[tuple[int, int]]:
+    """Greedy pairs (i, j) of bridged runs by their midpoints (u, v): each run in turn
+    with the nearest run not yet paired, when within ``max_px``."""
+    used = np.zeros(len(mids), dtype=bool)
+    pairs = []
+    for i in range(len(mids)):
+        if used[i]:
+            continue
+        d = np.linalg.norm(mids - mids[i], axis=1)
+        d[i] = np.inf
+        d[used] = np.inf
+        j = int(np.argmin(d))
+        if not np.isfinite(d[j]) or d[j] > max_px:
+            continue
+        used[i] = used[j] = True
+        pairs.append((i, j))
+    return pairs

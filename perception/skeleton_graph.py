@@ -211,18 +211,19 @@ def _regions_around(
     r = rows[:, None] + dr[None, :]
     c = cols[:, None] + dc[None, :]
     ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-    n = 0
-    pieces = []  # (flat indices of the region pixels) per piece
-    for g in groups:
-        flat = np.unique(r[g][ok[g]] * w + c[g][ok[g]])
-        if len(g) > 1 and not ok[g].all():  # cut by the edge: label its window
-            pieces.extend(_split_window(flat, w))
-        else:
-            pieces.append(flat)
-    for flat in pieces:
-        n += 1
-        labels.ravel()[flat] = n
-    flat = np.concatenate(pieces)
+    group_of = np.empty(rows.size, np.int32)
+    for k, g in enumerate(groups):
+        group_of[g] = k + 1
+    flat, first = np.unique((r * w + c)[ok], return_index=True)
+    lab = np.broadcast_to(group_of[:, None], r.shape)[ok][first]
+    n = len(groups)
+    cut = [k + 1 for k, g in enumerate(groups) if len(g) > 1 and not ok[g].all()]
+    for k in cut:  # disks cut by the edge: the group may be pieces; label its window
+        pieces = _split_window(flat[lab == k], w)
+        for piece in pieces[1:]:
+            n += 1
+            lab[np.isin(flat, piece)] = n
+    labels.ravel()[flat] = lab
     return labels, _centroids(labels, flat, w, n + 1), flat
 
 
