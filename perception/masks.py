@@ -7,6 +7,7 @@ on a mask handed in by a user.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import cv2
@@ -57,7 +58,8 @@ def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
     m = mask.astype(np.uint8)
     # the labels alone and a bincount: OpenCV's WithStats costs ~8 times more
     n, labels = cv2.connectedComponents(m, connectivity=8)
-    keep = np.bincount(labels[m > 0], minlength=n) >= min_area_px  # the pixels of components
+    on = mask if mask.dtype == bool else m > 0
+    keep = np.bincount(labels[on], minlength=n) >= min_area_px  # the pixels of components
     keep[0] = False
     if keep[1:].all():
         return m > 0
@@ -69,8 +71,26 @@ def blur_mask(mask: np.ndarray, kernel_px: int = 5) -> np.ndarray:
     if kernel_px <= 1:
         return mask.astype(bool)
     k = kernel_px | 1
+    taps = _integer_taps(k)
+    if taps is not None:  # the same sums, in integers: no float image
+        weights, total = taps
+        m = np.ascontiguousarray(mask, dtype=np.uint8)
+        return cv2.sepFilter2D(m, cv2.CV_16S, weights, weights) > total // 2
     blurred = cv2.GaussianBlur(mask.astype(np.float32), (k, k), 0)
     return blurred > 0.5
+
+
+@functools.cache
+def _integer_taps(k: int) -> tuple[np.ndarray, int] | None:
+    """OpenCV's Gaussian taps of size ``k`` (sigma from the size) as integers over a
+    power of two, with their 2-D total, when they are such fractions (sizes 3, 5, 7: a
+    0/1 image's blur is then exact in float32 and in int16), else None."""
+    taps = cv2.getGaussianKernel(k, 0).ravel()
+    for bits in range(1, 8):
+        scaled = taps * (1 << bits)
+        if np.array_equal(scaled, np.round(scaled)):
+            return scaled.astype(np.float32), (1 << bits) ** 2
+    return None
 
 
 def remove_small_contours(mask: np.ndarray, min_area_px: float) -> np.ndarray:

@@ -141,3 +141,27 @@ def test_junction_regions_are_the_labelled_dilation(cut_radius, n_junctions):
     for old, new in pairs:
         rr, cc = np.nonzero(want == old)
         assert np.array_equal(cents[new - 1], [rr.mean(), cc.mean()])
+
+
+@pytest.mark.parametrize("kernel_px", [2, 3, 5, 7, 9])
+def test_blur_mask_is_the_float_gaussian_threshold(kernel_px):
+    """The integer blur of a 0/1 mask thresholds exactly where the float32 Gaussian
+    blur does (sizes 3-7: OpenCV's taps are fractions over a power of two)."""
+    from perception.masks import blur_mask
+
+    rng = np.random.default_rng(kernel_px)
+    m = cv2.dilate((rng.random((90, 130)) < 0.03).astype(np.uint8), np.ones((3, 3), np.uint8))
+    m[:, :4] = 1  # the image edge (reflected there)
+    k = kernel_px | 1
+    want = cv2.GaussianBlur(m.astype(np.float32), (k, k), 0) > 0.5
+    got = blur_mask(m > 0, kernel_px)
+    assert got.dtype == bool and np.array_equal(got, want)
+    assert 0 < got.sum() < got.size
+
+
+def test_remove_small_components_takes_a_0_1_mask_too():
+    m = np.zeros((20, 30), np.uint8)
+    m[2:4, 2:4] = 1  # 4 px
+    m[10:18, 5:25] = 1  # 160 px
+    got = remove_small_components(m, 10)
+    assert got.sum() == 160 and not got[2:4, 2:4].any()
