@@ -46,6 +46,11 @@ class _Branch:
     cluster: list[int]  # cluster id at end 0 and end 1, -1 when free
     alive: bool = True
 
+    @functools.cached_property
+    def length(self) -> float:
+        """Arc length (px) of the path (measured once: the path does not change)."""
+        return _path_length(self.path)
+
 
 def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """The number of set 8-neighbours (outside the image: none) of the pixels (rows,
@@ -310,20 +315,43 @@ def _other_label(labels: np.ndarray, path: np.ndarray, label: int) -> int:
     return 0
 
 
+_SQRT_OF_INT = np.sqrt(np.arange(9.0))  # the length of an integer step (dr, dc), |d| <= 2
+
+
+def _step_lengths(path: np.ndarray) -> np.ndarray:
+    """Length (px) of each step of a pixel path: ``norm(diff(path.astype(float)))``;
+    for an integer path with steps of at most 2 px, read from a table (the same
+    correctly rounded square roots, without the float arrays)."""
+    d = np.diff(path, axis=0)
+    if path.dtype.kind in "iu" and d.shape[0]:
+        sq = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+        if int(sq.max()) <= 8:
+            return _SQRT_OF_INT[sq]
+    return np.linalg.norm(d.astype(float), axis=1)
+
+
 def _path_length(path: np.ndarray) -> float:
     if path.shape[0] < 2:
         return 0.0
-    return float(np.linalg.norm(np.diff(path.astype(float), axis=0), axis=1).sum())
+    return float(_step_lengths(path).sum())
 
 
 def _end_pose(path: np.ndarray, end: int, direction_px: float) -> tuple[np.ndarray, np.ndarray]:
     """End position (row, col) and unit direction pointing *out* of the branch there."""
-    p = path.astype(float) if end == 1 else path[::-1].astype(float)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    tip = p[-1]
-    inner = p[np.searchsorted(s, max(0.0, s[-1] - direction_px))] if p.shape[0] > 1 else tip
+    n = path.shape[0]
+    steps = _step_lengths(path) if end == 1 else _step_lengths(path[::-1])
+    s = np.concatenate([[0.0], np.cumsum(steps)])
+    at = (lambda i: i) if end == 1 else (lambda i: n - 1 - i)  # index along the walk out
+    tip = path[at(n - 1)].astype(float)
+    if n > 1:
+        inner = path[at(int(np.searchsorted(s, max(0.0, s[-1] - direction_px))))].astype(float)
+    else:
+        inner = tip
     d = tip - inner
-    nrm = np.linalg.norm(d)
+    if path.dtype.kind in "iu":  # integer coordinates: exact, as np.linalg.norm
+        nrm = math.sqrt(d[0] * d[0] + d[1] * d[1])
+    else:
+        nrm = float(np.linalg.norm(d))
     return tip, (d / nrm if nrm > 0 else np.zeros(2))
 
 
@@ -518,7 +546,7 @@ class _Graph:
         """1. Prune spurs (a free end and a short length) and short loops on one junction."""
         for br in self.branches:
             c0, c1 = br.cluster
-            length = _path_length(br.path)
+            length = br.length
             if ((c0 < 0) != (c1 < 0) and length < spur_px) or (
                 c0 >= 0 and c0 == c1 and length < 2.0 * spur_px
             ):
@@ -559,7 +587,7 @@ class _Graph:
                 and deg[find(c1)] == 3
             ):
                 continue
-            length = _path_length(br.path)
+            length = br.length
             if length >= merge_px and not (
                 length < shallow_merge_px
                 and _runs_into(branches, bi, 0, find, dir_px, shallow_angle_rad)

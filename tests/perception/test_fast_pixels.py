@@ -165,3 +165,32 @@ def test_remove_small_components_takes_a_0_1_mask_too():
     m[10:18, 5:25] = 1  # 160 px
     got = remove_small_components(m, 10)
     assert got.sum() == 160 and not got[2:4, 2:4].any()
+
+
+def test_step_lengths_and_end_pose_are_the_float_computation():
+    """Integer paths read their step lengths from a table: the same floats as
+    ``norm(diff(path.astype(float)))``, and the same end poses."""
+    from perception.skeleton_graph import _end_pose, _path_length, _step_lengths
+
+    rng = np.random.default_rng(3)
+    steps = rng.integers(-1, 2, size=(400, 2))
+    steps[::37] = rng.integers(-2, 3, size=steps[::37].shape)  # a few 2 px steps
+    path = np.cumsum(steps, axis=0) + 500
+    want = np.linalg.norm(np.diff(path.astype(float), axis=0), axis=1)
+    assert np.array_equal(_step_lengths(path), want)
+    assert _path_length(path) == float(want.sum())
+    far = path.copy()
+    far[200:] += 7  # a 7 px jump: the float computation
+    assert np.array_equal(_step_lengths(far), np.linalg.norm(np.diff(far * 1.0, axis=0), axis=1))
+    for end in (0, 1):
+        for direction_px in (0.5, 10.0, 1e4):
+            p = path.astype(float) if end == 1 else path[::-1].astype(float)
+            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+            d = p[-1] - p[np.searchsorted(s, max(0.0, s[-1] - direction_px))]
+            n = np.linalg.norm(d)
+            tip, u = _end_pose(path, end, direction_px)
+            assert np.array_equal(tip, p[-1]) and np.array_equal(u, d / n if n > 0 else 0 * d)
+            tip_f, u_f = _end_pose(path.astype(float), end, direction_px)
+            assert np.array_equal(tip_f, tip) and np.array_equal(u_f, u)
+    tip, u = _end_pose(path[:1], 0, 5.0)
+    assert np.array_equal(tip, path[0]) and not u.any()
