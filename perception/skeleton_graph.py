@@ -437,8 +437,9 @@ def _hermite(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> 
     n = max(2, int(np.ceil(chord)) + 1)
     t = np.linspace(0.0, 1.0, n)[1:-1, None]
     m0, m1 = da * chord, -db * chord
-    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
-    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+    t2, t3 = t**2, t**3
+    h00, h10 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t
+    h01, h11 = -2 * t3 + 3 * t2, t3 - t2
     return h00 * pa + h10 * m0 + h01 * pb + h11 * m1
 
 
@@ -728,9 +729,12 @@ class _ChainWalker:
         trim_px = self.trim_px
         if not (at_start or at_end):  # both ends at crossings: nothing to trim
             return seg
-        if seg.shape[0] < 4 or _path_length(seg) < 4 * trim_px:
+        if seg.shape[0] < 4:
             return seg
-        s_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+        steps = _step_lengths(seg)
+        if float(steps.sum()) < 4 * trim_px:  # (the path's length)
+            return seg
+        s_arc = np.concatenate([[0.0], np.cumsum(steps)])
         keep = np.ones(seg.shape[0], dtype=bool)
         if at_start:
             keep &= s_arc >= trim_px
@@ -764,7 +768,7 @@ class _ChainWalker:
         first = True
         while True:
             self.visited[bi] = True
-            path = self.branches[bi].path.astype(float)
+            path = self.branches[bi].path  # integer pixels (float once trimmed)
             seg = path if entry == 0 else path[::-1]
             exit_end = 1 - entry
             nxt = self.partner.get((bi, exit_end))
@@ -774,7 +778,7 @@ class _ChainWalker:
                 head = self.extension(seg, True, (bi, entry))
                 if head.size:
                     add(head, True)
-            add(seg, False)
+            add(seg.astype(float), False)
             if nxt is None or self.visited[nxt[0]]:
                 if nxt is None:
                     tail = self.extension(seg, False, (bi, exit_end))
