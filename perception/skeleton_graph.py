@@ -365,7 +365,7 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 def _bend(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> float:
     """Summed turning (rad) going out of end a, along the chord, into end b."""
     chord = pb - pa
-    if np.linalg.norm(chord) < 1.0:
+    if float(chord[0] * chord[0] + chord[1] * chord[1]) < 1.0:  # (ends are pixels: exact)
         return _angle(da, -db)
     return _angle(da, chord) + _angle(chord, -db)
 
