@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from perception.pixels import nonzero_rc
 from perception.skeleton import bounding_box
@@ -212,18 +214,16 @@ def _regions_around(
     labels = np.zeros(shape, np.int32)
     if rows.size == 0:
         return labels, np.zeros((0, 2)), np.zeros(0, np.intp)
-    groups = _touching_groups(rows, cols, _touch_table(cut_radius))
+    n, group_of = _touching_groups(rows, cols, _touch_table(cut_radius))
     r = rows[:, None] + dr[None, :]
     c = cols[:, None] + dc[None, :]
     ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-    group_of = np.empty(rows.size, np.int32)
-    for k, g in enumerate(groups):
-        group_of[g] = k + 1
     flat, first = np.unique((r * w + c)[ok], return_index=True)
     lab = np.broadcast_to(group_of[:, None], r.shape)[ok][first]
-    n = len(groups)
-    cut = [k + 1 for k, g in enumerate(groups) if len(g) > 1 and not ok[g].all()]
-    for k in cut:  # disks cut by the edge: the group may be pieces; label its window
+    size = np.bincount(group_of, minlength=n + 1)
+    clipped = ~ok.all(axis=1) & (size[group_of] > 1)
+    # disks cut by the edge: the group may be pieces; label its window
+    for k in np.unique(group_of[clipped]).tolist():
         pieces = _split_window(flat[lab == k], w)
         for piece in pieces[1:]:
             n += 1
@@ -261,32 +261,22 @@ def _touch_table(cut_radius: int) -> np.ndarray:
     return table
 
 
-def _touching_groups(rows: np.ndarray, cols: np.ndarray, table: np.ndarray) -> list[list[int]]:
-    """The junction pixels in groups whose disks touch, each group in row-major
-    order, the groups in the order of their first pixel."""
+def _touching_groups(
+    rows: np.ndarray, cols: np.ndarray, table: np.ndarray
+) -> tuple[int, np.ndarray]:
+    """The number of groups of junction pixels whose disks touch (transitively), and
+    each pixel's group, 1..n, numbered in the order of the groups' first pixels."""
     half = table.shape[0] // 2
     dr = rows[None, :] - rows[:, None]
     dc = cols[None, :] - cols[:, None]
     near = (np.abs(dr) <= half) & (np.abs(dc) <= half)
     ii, jj = np.nonzero(near)
-    touch = table[dr[ii, jj] + half, dc[ii, jj] + half]
-    parent = list(range(rows.size))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in zip(ii[touch].tolist(), jj[touch].tolist(), strict=True):
-        if i < j:
-            a, b = find(i), find(j)
-            if a != b:
-                parent[max(a, b)] = min(a, b)
-    groups: dict[int, list[int]] = {}
-    for i in range(rows.size):
-        groups.setdefault(find(i), []).append(i)
-    return list(groups.values())
+    touch = table[dr[ii, jj] + half, dc[ii, jj] + half] & (ii < jj)
+    graph = coo_matrix(
+        (np.ones(int(touch.sum()), np.int8), (ii[touch], jj[touch])), shape=(rows.size,) * 2
+    )
+    n, group = connected_components(graph, directed=False)
+    return int(n), (group + 1).astype(np.int32)
 
 
 def _split_window(flat: np.ndarray, width: int) -> list[np.ndarray]:

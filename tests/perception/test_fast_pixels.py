@@ -194,3 +194,25 @@ def test_step_lengths_and_end_pose_are_the_float_computation():
             assert np.array_equal(tip_f, tip) and np.array_equal(u_f, u)
     tip, u = _end_pose(path[:1], 0, 5.0)
     assert np.array_equal(tip, path[0]) and not u.any()
+
+
+def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
+    """A group of disks cut by the image's edge is labelled on its own window: with
+    every offset taken as touching, the disks along the edge still come apart."""
+    import perception.skeleton_graph as sg
+
+    shape = (40, 120)
+    junction = np.zeros(shape, bool)
+    junction[0, [5, 30, 33, 80]] = True  # along the top edge: every disk cut
+    junction[7, 12] = True  # near (0, 5) but apart: one group by the table, two pieces
+    junction[-1, 60] = True
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+    n, want = cv2.connectedComponents(cv2.dilate(junction.astype(np.uint8), disk), connectivity=8)
+    monkeypatch.setattr(sg, "_touch_table", lambda r: np.ones((4 * r + 3,) * 2, bool))
+    got, cents = sg._junction_regions(junction, 3)
+    assert n - 1 == 5 and cents.shape == (5, 2)
+    pairs = np.unique(np.column_stack([want[want > 0], got[want > 0]]), axis=0)
+    assert len(pairs) == 5 and len(np.unique(pairs[:, 1])) == 5
+    for old, new in pairs:
+        rr, cc = np.nonzero(want == old)
+        assert np.array_equal(cents[new - 1], [rr.mean(), cc.mean()])
