@@ -21,8 +21,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from perception.pixels import nonzero_rc
 from perception.skeleton import bounding_box
@@ -272,11 +270,22 @@ def _touching_groups(
     near = (np.abs(dr) <= half) & (np.abs(dc) <= half)
     ii, jj = np.nonzero(near)
     touch = table[dr[ii, jj] + half, dc[ii, jj] + half] & (ii < jj)
-    graph = coo_matrix(
-        (np.ones(int(touch.sum()), np.int8), (ii[touch], jj[touch])), shape=(rows.size,) * 2
-    )
-    n, group = connected_components(graph, directed=False)
-    return int(n), (group + 1).astype(np.int32)
+    # a union-find in plain Python: a few tens of pairs (scipy's csgraph costs ~0.5 ms)
+    parent = list(range(rows.size))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in zip(ii[touch].tolist(), jj[touch].tolist(), strict=True):
+        a, b = find(i), find(j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    number: dict[int, int] = {}
+    group = [number.setdefault(find(i), len(number) + 1) for i in range(rows.size)]
+    return len(number), np.asarray(group, np.int32)
 
 
 def _split_window(flat: np.ndarray, width: int) -> list[np.ndarray]:
