@@ -136,12 +136,19 @@ def _shortcut(path: np.ndarray) -> np.ndarray:
     if not skip.any():
         return path
     keep = np.ones(path.shape[0], dtype=bool)
+    pts = path.tolist()
+    # walk the candidates only (skip[i - 1]); every other pixel is kept
     last_kept = 0
-    for i in range(1, path.shape[0] - 1):
-        if skip[i - 1] and np.abs(path[i + 1] - path[last_kept]).max() <= 1:
+    prev = 0
+    for i in (np.flatnonzero(skip) + 1).tolist():
+        if i - 1 > prev:  # the pixel before is no candidate: kept
+            last_kept = i - 1
+        (r1, c1), (r0, c0) = pts[i + 1], pts[last_kept]
+        if abs(r1 - r0) <= 1 and abs(c1 - c0) <= 1:
             keep[i] = False
         else:
             last_kept = i
+        prev = i
     return path[keep]
 
 

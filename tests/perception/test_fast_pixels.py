@@ -216,3 +216,35 @@ def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     for old, new in pairs:
         rr, cc = np.nonzero(want == old)
         assert np.array_equal(cents[new - 1], [rr.mean(), cc.mean()])
+
+
+def _shortcut_reference(path: np.ndarray) -> np.ndarray:
+    """The shortcut as first written: a walk over every pixel."""
+    if path.shape[0] < 3:
+        return path
+    skip = np.abs(path[2:] - path[:-2]).max(axis=1) <= 1
+    keep = np.ones(path.shape[0], dtype=bool)
+    last_kept = 0
+    for i in range(1, path.shape[0] - 1):
+        if skip[i - 1] and np.abs(path[i + 1] - path[last_kept]).max() <= 1:
+            keep[i] = False
+        else:
+            last_kept = i
+    return path[keep]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_shortcut_is_the_pixel_by_pixel_walk(seed):
+    from perception.skeleton_graph import _shortcut
+
+    rng = np.random.default_rng(seed)
+    shrunk = 0
+    for _ in range(30):
+        steps = rng.integers(-1, 2, size=(int(rng.integers(1, 60)), 2))
+        steps[rng.random(len(steps)) < 0.3] = [0, 1]  # staircases with corners to cut
+        path = np.cumsum(np.vstack([[[40, 40]], steps]), axis=0)
+        want = _shortcut_reference(path)
+        got = _shortcut(path)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+        shrunk += got.shape[0] < path.shape[0]
+    assert shrunk >= 5  # corners were cut
