@@ -13,6 +13,7 @@ even at a shallow angle, stays one chain with its two true ends.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -44,6 +45,11 @@ class _Branch:
     path: np.ndarray  # (N, 2) int (row, col), ordered
     cluster: list[int]  # cluster id at end 0 and end 1, -1 when free
     alive: bool = True
+
+    @functools.cached_property
+    def length(self) -> float:
+        """Arc length (px) of the path (measured once: the path does not change)."""
+        return _path_length(self.path)
 
 
 def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -108,12 +114,16 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
         if ends.size == 0:  # a closed loop
             paths.append(rc)
             continue
-        rolled = np.roll(rc, -int(ends[0]), axis=0)
+        e0 = int(ends[0])
         if ends.size == 1:  # a single pixel or a degenerate path
-            paths.append(rolled[:1])
+            paths.append(rc[e0 : e0 + 1])
             continue
         other = int((ends[1] - ends[0]) % rc.shape[0])
-        paths.append(_shortcut(rolled[: other + 1]))
+        # the walk from end e0 to the other end, wrapping round the contour's start
+        walk = rc[e0 : e0 + other + 1]
+        if walk.shape[0] < other + 1:
+            walk = np.concatenate([walk, rc[: other + 1 - walk.shape[0]]])
+        paths.append(_shortcut(walk))
     return _raster_ordered(paths, m.shape[1])
 
 
@@ -126,12 +136,19 @@ def _shortcut(path: np.ndarray) -> np.ndarray:
     if not skip.any():
         return path
     keep = np.ones(path.shape[0], dtype=bool)
+    pts = path.tolist()
+    # walk the candidates only (skip[i - 1]); every other pixel is kept
     last_kept = 0
-    for i in range(1, path.shape[0] - 1):
-        if skip[i - 1] and np.abs(path[i + 1] - path[last_kept]).max() <= 1:
+    prev = 0
+    for i in (np.flatnonzero(skip) + 1).tolist():
+        if i - 1 > prev:  # the pixel before is no candidate: kept
+            last_kept = i - 1
+        (r1, c1), (r0, c0) = pts[i + 1], pts[last_kept]
+        if abs(r1 - r0) <= 1 and abs(c1 - c0) <= 1:
             keep[i] = False
         else:
             last_kept = i
+        prev = i
     return path[keep]
 
 
@@ -177,13 +194,55 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
     """Regions around the junction pixels: their dilation by a disk of ``cut_radius``,
     one label per 8-connected piece (0 outside, 1..n), and the (n, 2) (row, col)
     centroid of each."""
+    labels, cents, _ = _regions_around(junction.shape, *nonzero_rc(junction), cut_radius)
+    return labels, cents
+
+
+def _regions_around(
+    shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, cut_radius: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_junction_regions` of the junction pixels (rows, cols), and the flat
+    indices of the region pixels. The pieces come from the junction pixels, not from
+    labelling the image: two disks touch (8-connected) when their centres are apart by
+    an offset of the disk dilated by itself and a 3 x 3 square; a piece whose disks
+    the image's edge cuts is checked by labelling its own small window. (Which label
+    a piece gets is not OpenCV's order; nothing downstream depends on it.)"""
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
-    region = _dilate_pixels(junction.shape, *nonzero_rc(junction), disk)
-    n, labels = cv2.connectedComponents(region, connectivity=8)
-    # centroids by bincount over the few region pixels (what OpenCV's WithStats computes,
-    # sums of integer coordinates over the area, at a fraction of its cost)
-    rows, cols = nonzero_rc(region)
-    lab = labels[rows, cols]
+    if rows.size > 400:  # many junction pixels: label the image
+        region = _dilate_pixels(shape, rows, cols, disk)
+        n, labels = cv2.connectedComponents(region, connectivity=8)
+        flat = np.flatnonzero(region)
+        return labels, _centroids(labels, flat, shape[1], n), flat
+    kr, kc = np.nonzero(disk)
+    dr, dc = cut_radius - kr, cut_radius - kc
+    h, w = shape
+    labels = np.zeros(shape, np.int32)
+    if rows.size == 0:
+        return labels, np.zeros((0, 2)), np.zeros(0, np.intp)
+    n, group_of = _touching_groups(rows, cols, _touch_table(cut_radius))
+    r = rows[:, None] + dr[None, :]
+    c = cols[:, None] + dc[None, :]
+    ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    flat, first = np.unique((r * w + c)[ok], return_index=True)
+    lab = np.broadcast_to(group_of[:, None], r.shape)[ok][first]
+    size = np.bincount(group_of, minlength=n + 1)
+    clipped = ~ok.all(axis=1) & (size[group_of] > 1)
+    # disks cut by the edge: the group may be pieces; label its window
+    for k in np.unique(group_of[clipped]).tolist():
+        pieces = _split_window(flat[lab == k], w)
+        for piece in pieces[1:]:
+            n += 1
+            lab[np.isin(flat, piece)] = n
+    labels.ravel()[flat] = lab
+    return labels, _centroids(labels, flat, w, n + 1), flat
+
+
+def _centroids(labels: np.ndarray, flat: np.ndarray, width: int, n: int) -> np.ndarray:
+    """(n - 1, 2) (row, col) centroid of labels 1..n-1 over the pixels ``flat``
+    (sums of integer coordinates: exact in any order)."""
+    lab = labels.ravel()[flat]
+    rows = flat // width
+    cols = flat - rows * width
     area = np.bincount(lab, minlength=n)[1:]
     cents = np.column_stack(
         [
@@ -191,7 +250,64 @@ def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray
             np.bincount(lab, cols, minlength=n)[1:] / area,
         ]
     )
-    return labels, cents.reshape(-1, 2)
+    return cents.reshape(-1, 2)
+
+
+@functools.cache
+def _touch_table(cut_radius: int) -> np.ndarray:
+    """Bool (4R + 3)^2 table, centre at (2R + 1, 2R + 1): the offsets between two disk
+    centres at which the disks overlap or touch (8-connected)."""
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    size = 4 * cut_radius + 3
+    img = np.zeros((size, size), np.uint8)
+    img[cut_radius + 1 : 3 * cut_radius + 2, cut_radius + 1 : 3 * cut_radius + 2] = disk
+    table = cv2.dilate(cv2.dilate(img, disk), np.ones((3, 3), np.uint8)) > 0
+    table.flags.writeable = False  # cached: shared by every call
+    return table
+
+
+def _touching_groups(
+    rows: np.ndarray, cols: np.ndarray, table: np.ndarray
+) -> tuple[int, np.ndarray]:
+    """The number of groups of junction pixels whose disks touch (transitively), and
+    each pixel's group, 1..n, numbered in the order of the groups' first pixels."""
+    half = table.shape[0] // 2
+    dr = rows[None, :] - rows[:, None]
+    dc = cols[None, :] - cols[:, None]
+    near = (np.abs(dr) <= half) & (np.abs(dc) <= half)
+    ii, jj = np.nonzero(near)
+    touch = table[dr[ii, jj] + half, dc[ii, jj] + half] & (ii < jj)
+    # a union-find in plain Python: a few tens of pairs (scipy's csgraph costs ~0.5 ms)
+    parent = list(range(rows.size))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in zip(ii[touch].tolist(), jj[touch].tolist(), strict=True):
+        a, b = find(i), find(j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    number: dict[int, int] = {}
+    group = [number.setdefault(find(i), len(number) + 1) for i in range(rows.size)]
+    return len(number), np.asarray(group, np.int32)
+
+
+def _split_window(flat: np.ndarray, width: int) -> list[np.ndarray]:
+    """The 8-connected pieces of the pixels ``flat`` (flat indices, image ``width``
+    wide), labelled on their bounding box."""
+    rows = flat // width
+    cols = flat - rows * width
+    r0, c0 = int(rows.min()), int(cols.min())
+    win = np.zeros((int(rows.max()) - r0 + 1, int(cols.max()) - c0 + 1), np.uint8)
+    win[rows - r0, cols - c0] = 1
+    n, lab = cv2.connectedComponents(win, connectivity=8)
+    if n <= 2:
+        return [flat]
+    at = lab[rows - r0, cols - c0]
+    return [flat[at == k] for k in range(1, n)]
 
 
 def _other_label(labels: np.ndarray, path: np.ndarray, label: int) -> int:
@@ -205,20 +321,43 @@ def _other_label(labels: np.ndarray, path: np.ndarray, label: int) -> int:
     return 0
 
 
+_SQRT_OF_INT = np.sqrt(np.arange(9.0))  # the length of an integer step (dr, dc), |d| <= 2
+
+
+def _step_lengths(path: np.ndarray) -> np.ndarray:
+    """Length (px) of each step of a pixel path: ``norm(diff(path.astype(float)))``;
+    for an integer path with steps of at most 2 px, read from a table (the same
+    correctly rounded square roots, without the float arrays)."""
+    d = np.diff(path, axis=0)
+    if path.dtype.kind in "iu" and d.shape[0]:
+        sq = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+        if int(sq.max()) <= 8:
+            return _SQRT_OF_INT[sq]
+    return np.linalg.norm(d.astype(float), axis=1)
+
+
 def _path_length(path: np.ndarray) -> float:
     if path.shape[0] < 2:
         return 0.0
-    return float(np.linalg.norm(np.diff(path.astype(float), axis=0), axis=1).sum())
+    return float(_step_lengths(path).sum())
 
 
 def _end_pose(path: np.ndarray, end: int, direction_px: float) -> tuple[np.ndarray, np.ndarray]:
     """End position (row, col) and unit direction pointing *out* of the branch there."""
-    p = path.astype(float) if end == 1 else path[::-1].astype(float)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    tip = p[-1]
-    inner = p[np.searchsorted(s, max(0.0, s[-1] - direction_px))] if p.shape[0] > 1 else tip
+    n = path.shape[0]
+    steps = _step_lengths(path) if end == 1 else _step_lengths(path[::-1])
+    s = np.concatenate([[0.0], np.cumsum(steps)])
+    at = (lambda i: i) if end == 1 else (lambda i: n - 1 - i)  # index along the walk out
+    tip = path[at(n - 1)].astype(float)
+    if n > 1:
+        inner = path[at(int(np.searchsorted(s, max(0.0, s[-1] - direction_px))))].astype(float)
+    else:
+        inner = tip
     d = tip - inner
-    nrm = np.linalg.norm(d)
+    if path.dtype.kind in "iu":  # integer coordinates: exact, as np.linalg.norm
+        nrm = math.sqrt(d[0] * d[0] + d[1] * d[1])
+    else:
+        nrm = float(np.linalg.norm(d))
     return tip, (d / nrm if nrm > 0 else np.zeros(2))
 
 
@@ -232,7 +371,7 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 def _bend(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> float:
     """Summed turning (rad) going out of end a, along the chord, into end b."""
     chord = pb - pa
-    if np.linalg.norm(chord) < 1.0:
+    if float(chord[0] * chord[0] + chord[1] * chord[1]) < 1.0:  # (ends are pixels: exact)
         return _angle(da, -db)
     return _angle(da, chord) + _angle(chord, -db)
 
@@ -304,8 +443,9 @@ def _hermite(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> 
     n = max(2, int(np.ceil(chord)) + 1)
     t = np.linspace(0.0, 1.0, n)[1:-1, None]
     m0, m1 = da * chord, -db * chord
-    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
-    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+    t2, t3 = t**2, t**3
+    h00, h10 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t
+    h01, h11 = -2 * t3 + 3 * t2, t3 - t2
     return h00 * pa + h10 * m0 + h01 * pb + h11 * m1
 
 
@@ -413,7 +553,7 @@ class _Graph:
         """1. Prune spurs (a free end and a short length) and short loops on one junction."""
         for br in self.branches:
             c0, c1 = br.cluster
-            length = _path_length(br.path)
+            length = br.length
             if ((c0 < 0) != (c1 < 0) and length < spur_px) or (
                 c0 >= 0 and c0 == c1 and length < 2.0 * spur_px
             ):
@@ -454,7 +594,7 @@ class _Graph:
                 and deg[find(c1)] == 3
             ):
                 continue
-            length = _path_length(br.path)
+            length = br.length
             if length >= merge_px and not (
                 length < shallow_merge_px
                 and _runs_into(branches, bi, 0, find, dir_px, shallow_angle_rad)
@@ -475,11 +615,12 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     regions' centroids."""
     rows, cols = nonzero_rc(skel)
     fork = _neighbour_counts(skel, rows, cols) >= 3
-    junction = np.zeros(skel.shape, bool)
-    junction[rows[fork], cols[fork]] = True
     cut_radius = int(np.ceil(r)) + 1
-    region_labels, region_centroids = _junction_regions(junction, cut_radius)
-    branch_mask = skel & ~(region_labels > 0)
+    region_labels, region_centroids, region_flat = _regions_around(
+        skel.shape, rows[fork], cols[fork], cut_radius
+    )
+    branch_mask = skel.copy()
+    branch_mask.ravel()[region_flat] = False
     branches: list[_Branch] = []
     for path in _branch_paths(branch_mask):
         end_regions = [_touching_label(region_labels, rc) - 1 for rc in (path[0], path[-1])]
@@ -594,9 +735,12 @@ class _ChainWalker:
         trim_px = self.trim_px
         if not (at_start or at_end):  # both ends at crossings: nothing to trim
             return seg
-        if seg.shape[0] < 4 or _path_length(seg) < 4 * trim_px:
+        if seg.shape[0] < 4:
             return seg
-        s_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+        steps = _step_lengths(seg)
+        if float(steps.sum()) < 4 * trim_px:  # (the path's length)
+            return seg
+        s_arc = np.concatenate([[0.0], np.cumsum(steps)])
         keep = np.ones(seg.shape[0], dtype=bool)
         if at_start:
             keep &= s_arc >= trim_px
@@ -630,7 +774,7 @@ class _ChainWalker:
         first = True
         while True:
             self.visited[bi] = True
-            path = self.branches[bi].path.astype(float)
+            path = self.branches[bi].path  # integer pixels (float once trimmed)
             seg = path if entry == 0 else path[::-1]
             exit_end = 1 - entry
             nxt = self.partner.get((bi, exit_end))
@@ -640,7 +784,7 @@ class _ChainWalker:
                 head = self.extension(seg, True, (bi, entry))
                 if head.size:
                     add(head, True)
-            add(seg, False)
+            add(seg.astype(float), False)
             if nxt is None or self.visited[nxt[0]]:
                 if nxt is None:
                     tail = self.extension(seg, False, (bi, exit_end))

@@ -114,3 +114,137 @@ def test_delta_e_squared_is_the_squared_absolute_difference(ref):
     want = ((lab.astype(np.float64) - r) ** 2).sum(axis=2).astype(np.float32)
     got = ClassicalSegmenter._delta_e_squared(lab, np.asarray(ref, float))
     assert got.dtype == np.float32 and np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("cut_radius", [1, 2, 5, 8])
+@pytest.mark.parametrize("n_junctions", [0, 1, 12, 60, 500])
+def test_junction_regions_are_the_labelled_dilation(cut_radius, n_junctions):
+    """The regions around junction pixels, found from the pixels' offsets, are the
+    pieces of the labelled dilation (up to the labels' order), with the same centroids;
+    junctions at the image's edge (the disks cut there) included."""
+    from perception.skeleton_graph import _junction_regions
+
+    rng = np.random.default_rng(cut_radius * 1000 + n_junctions)
+    shape = (70, 90)
+    junction = np.zeros(shape, bool)
+    junction[rng.integers(0, shape[0], n_junctions), rng.integers(0, shape[1], n_junctions)] = True
+    if n_junctions:
+        junction[0, 3] = junction[0, 3 + 2 * cut_radius + 2] = True  # disks touching off-image
+        junction[-1, -1] = True
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    n, want = cv2.connectedComponents(cv2.dilate(junction.astype(np.uint8), disk), connectivity=8)
+    got, cents = _junction_regions(junction, cut_radius)
+    assert got.dtype == np.int32 and cents.shape == (n - 1, 2)
+    assert np.array_equal(got > 0, want > 0)
+    pairs = np.unique(np.column_stack([want[want > 0], got[want > 0]]), axis=0)
+    assert len(pairs) == n - 1 and len(np.unique(pairs[:, 1])) == n - 1  # one to one
+    for old, new in pairs:
+        rr, cc = np.nonzero(want == old)
+        assert np.array_equal(cents[new - 1], [rr.mean(), cc.mean()])
+
+
+@pytest.mark.parametrize("kernel_px", [2, 3, 5, 7, 9])
+def test_blur_mask_is_the_float_gaussian_threshold(kernel_px):
+    """The integer blur of a 0/1 mask thresholds exactly where the float32 Gaussian
+    blur does (sizes 3-7: OpenCV's taps are fractions over a power of two)."""
+    from perception.masks import blur_mask
+
+    rng = np.random.default_rng(kernel_px)
+    m = cv2.dilate((rng.random((90, 130)) < 0.03).astype(np.uint8), np.ones((3, 3), np.uint8))
+    m[:, :4] = 1  # the image edge (reflected there)
+    k = kernel_px | 1
+    want = cv2.GaussianBlur(m.astype(np.float32), (k, k), 0) > 0.5
+    got = blur_mask(m > 0, kernel_px)
+    assert got.dtype == bool and np.array_equal(got, want)
+    assert 0 < got.sum() < got.size
+
+
+def test_remove_small_components_takes_a_0_1_mask_too():
+    m = np.zeros((20, 30), np.uint8)
+    m[2:4, 2:4] = 1  # 4 px
+    m[10:18, 5:25] = 1  # 160 px
+    got = remove_small_components(m, 10)
+    assert got.sum() == 160 and not got[2:4, 2:4].any()
+
+
+def test_step_lengths_and_end_pose_are_the_float_computation():
+    """Integer paths read their step lengths from a table: the same floats as
+    ``norm(diff(path.astype(float)))``, and the same end poses."""
+    from perception.skeleton_graph import _end_pose, _path_length, _step_lengths
+
+    rng = np.random.default_rng(3)
+    steps = rng.integers(-1, 2, size=(400, 2))
+    steps[::37] = rng.integers(-2, 3, size=steps[::37].shape)  # a few 2 px steps
+    path = np.cumsum(steps, axis=0) + 500
+    want = np.linalg.norm(np.diff(path.astype(float), axis=0), axis=1)
+    assert np.array_equal(_step_lengths(path), want)
+    assert _path_length(path) == float(want.sum())
+    far = path.copy()
+    far[200:] += 7  # a 7 px jump: the float computation
+    assert np.array_equal(_step_lengths(far), np.linalg.norm(np.diff(far * 1.0, axis=0), axis=1))
+    for end in (0, 1):
+        for direction_px in (0.5, 10.0, 1e4):
+            p = path.astype(float) if end == 1 else path[::-1].astype(float)
+            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+            d = p[-1] - p[np.searchsorted(s, max(0.0, s[-1] - direction_px))]
+            n = np.linalg.norm(d)
+            tip, u = _end_pose(path, end, direction_px)
+            assert np.array_equal(tip, p[-1]) and np.array_equal(u, d / n if n > 0 else 0 * d)
+            tip_f, u_f = _end_pose(path.astype(float), end, direction_px)
+            assert np.array_equal(tip_f, tip) and np.array_equal(u_f, u)
+    tip, u = _end_pose(path[:1], 0, 5.0)
+    assert np.array_equal(tip, path[0]) and not u.any()
+
+
+def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
+    """A group of disks cut by the image's edge is labelled on its own window: with
+    every offset taken as touching, the disks along the edge still come apart."""
+    import perception.skeleton_graph as sg
+
+    shape = (40, 120)
+    junction = np.zeros(shape, bool)
+    junction[0, [5, 30, 33, 80]] = True  # along the top edge: every disk cut
+    junction[7, 12] = True  # near (0, 5) but apart: one group by the table, two pieces
+    junction[-1, 60] = True
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+    n, want = cv2.connectedComponents(cv2.dilate(junction.astype(np.uint8), disk), connectivity=8)
+    monkeypatch.setattr(sg, "_touch_table", lambda r: np.ones((4 * r + 3,) * 2, bool))
+    got, cents = sg._junction_regions(junction, 3)
+    assert n - 1 == 5 and cents.shape == (5, 2)
+    pairs = np.unique(np.column_stack([want[want > 0], got[want > 0]]), axis=0)
+    assert len(pairs) == 5 and len(np.unique(pairs[:, 1])) == 5
+    for old, new in pairs:
+        rr, cc = np.nonzero(want == old)
+        assert np.array_equal(cents[new - 1], [rr.mean(), cc.mean()])
+
+
+def _shortcut_reference(path: np.ndarray) -> np.ndarray:
+    """The shortcut as first written: a walk over every pixel."""
+    if path.shape[0] < 3:
+        return path
+    skip = np.abs(path[2:] - path[:-2]).max(axis=1) <= 1
+    keep = np.ones(path.shape[0], dtype=bool)
+    last_kept = 0
+    for i in range(1, path.shape[0] - 1):
+        if skip[i - 1] and np.abs(path[i + 1] - path[last_kept]).max() <= 1:
+            keep[i] = False
+        else:
+            last_kept = i
+    return path[keep]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_shortcut_is_the_pixel_by_pixel_walk(seed):
+    from perception.skeleton_graph import _shortcut
+
+    rng = np.random.default_rng(seed)
+    shrunk = 0
+    for _ in range(30):
+        steps = rng.integers(-1, 2, size=(int(rng.integers(1, 60)), 2))
+        steps[rng.random(len(steps)) < 0.3] = [0, 1]  # staircases with corners to cut
+        path = np.cumsum(np.vstack([[[40, 40]], steps]), axis=0)
+        want = _shortcut_reference(path)
+        got = _shortcut(path)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+        shrunk += got.shape[0] < path.shape[0]
+    assert shrunk >= 5  # corners were cut
