@@ -4,11 +4,13 @@ Vision only (no touch): each scene is rendered once at the camera's home pose an
 default-mode pipeline runs with ``partition="colour"`` (HDBSCAN colour clusters, blended
 seams given back, crossing-aware tracing) and ``partition="topology"`` (instances on the
 skeleton of all cable pixels) side by side. Per scene and partition: curves found / true,
-topology right, completeness, centreline mean; then the medians (topology: share right) and
+topology right, completeness, centreline mean; then the medians (topology and count: share
+right; vision alone cannot place an end hidden under an occluder, so the count of curves is
+shown beside topology, which also asks for both ends within tolerance) and
 the pipeline's median time. The full runs (with touch) are ``cabletouch bench``.
 
     .venv/bin/python bench/bench_partition.py [--scenes tangle twins ...] [--random 10]
-        [--seed 1000]
+        [--seed 1000] [--partitions colour topology]
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ def _score(frame, truth, partition: str) -> dict:
         "curves": len(res.cables),
         "true": len(truth.cables),
         "topology_ok": bool(m["topology_ok"]),
+        "count_ok": len(res.cables) == len(truth.cables),
         "completeness": float(m["completeness"]),
         "centreline_mm": 1e3 * float(m["centerline_mean_m"]),
         "ms": ms,
@@ -75,16 +78,18 @@ def main() -> int:
     ap.add_argument("--scenes", nargs="*", default=list(SCENES))
     ap.add_argument("--random", type=int, default=10, help="seeded random scenes (default 10)")
     ap.add_argument("--seed", type=int, default=1000, help="first random seed (default 1000)")
+    ap.add_argument("--partitions", nargs="+", choices=PARTITIONS, default=list(PARTITIONS))
     args = ap.parse_args()
-    rows: dict[str, list[dict]] = {p: [] for p in PARTITIONS}
+    parts = tuple(args.partitions)
+    rows: dict[str, list[dict]] = {p: [] for p in parts}
     print(
-        "| scene | " + " | ".join(f"{p}: curves/true, topology, compl, cl mm" for p in PARTITIONS)
+        "| scene | " + " | ".join(f"{p}: curves/true, topology, compl, cl mm" for p in parts)
     )
-    print("|---|" + "---|" * len(PARTITIONS))
+    print("|---|" + "---|" * len(parts))
     for name, scene in _scenes(args.scenes, args.random, args.seed):
         frame, truth = _render(scene)
         cells = []
-        for p in PARTITIONS:
+        for p in parts:
             r = _score(frame, truth, p)
             rows[p].append(r)
             ok = "ok" if r["topology_ok"] else "wrong"
@@ -94,14 +99,15 @@ def main() -> int:
             )
         print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
     print(
-        "\n| partition | scenes | topology right | completeness (median) | "
+        "\n| partition | scenes | topology right | count right | completeness (median) | "
         "centreline mean (median) [mm] | time (median) [ms] |"
     )
-    print("|---|---|---|---|---|---|")
-    for p in PARTITIONS:
+    print("|---|---|---|---|---|---|---|")
+    for p in parts:
         rs = rows[p]
         print(
             f"| {p} | {len(rs)} | {100 * np.mean([r['topology_ok'] for r in rs]):.0f} % | "
+            f"{100 * np.mean([r['count_ok'] for r in rs]):.0f} % | "
             f"{100 * np.median([r['completeness'] for r in rs]):.1f} % | "
             f"{np.median([r['centreline_mm'] for r in rs]):.2f} | "
             f"{np.median([r['ms'] for r in rs]):.0f} |"

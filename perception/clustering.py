@@ -336,3 +336,63 @@ def _to_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     ab = b - a
     t = float(np.clip(np.dot(x - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
     return float(np.linalg.norm(x - (a + t * ab)))
+
+
+def give_edge_slivers(
+    clusters: Clusters,
+    touch_px: int = 2,
+    min_along: float = 0.6,
+    max_own: float = 0.3,
+) -> Clusters:
+    """Give a sliver along another cable's edge to that cable (an orange cable's dark
+    edge lands in the red cluster and is traced as a piece of red cable that is not
+    there). A sliver: a thin piece of a cluster (what an opening of a third of the
+    cable width removes) that is a part of the cluster on its own (its connected part
+    of the cluster holds at most ``max_own`` times its size more: not a tapering tip of
+    the cluster's own cable) and lies along exactly one other cluster (at least
+    ``min_along`` of its pixels within ``touch_px`` of it). Works with two clusters or
+    more; the blends between two touching cables are :func:`give_blended_seams`.
+    Clusters left empty disappear.
+    """
+    masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
+    if len(masks) < 2:
+        return clusters
+    union = np.logical_or.reduce(masks)
+    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    pad = touch_px + 2
+    y0, x0 = max(0, by - pad), max(0, bx - pad)
+    y1, x1 = by + bh + pad, bx + bw + pad
+    sub = [m[y0:y1, x0:x1] for m in masks]
+    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
+    r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
+    k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
+    k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+    near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+    moves: list[tuple[int, np.ndarray, int]] = []
+    for k, m in enumerate(sub):
+        body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
+        _, parts = cv2.connectedComponents(m.astype(np.uint8), connectivity=8)
+        part_px = np.bincount(parts.ravel())
+        n, labels = cv2.connectedComponents((m & ~body).astype(np.uint8), connectivity=8)
+        for c in range(1, n):
+            piece = labels == c
+            size = float(piece.sum())
+            whole = part_px[parts[piece]].max()  # the piece's connected part of the cluster
+            if whole - size > max_own * size:
+                continue  # an appendage of the cluster's own body (a tapering tip)
+            along = [(piece & near[j]).sum() / size if j != k else 0.0 for j in range(len(sub))]
+            j = int(np.argmax(along))
+            if along[j] >= min_along and sum(a > 0 for a in along) == 1:
+                moves.append((k, piece, j))
+    if not moves:
+        return clusters
+    for k, piece, j in moves:
+        sub[k] &= ~piece
+        sub[j] |= piece
+    out = []
+    for m in sub:
+        full = np.zeros(union.shape, dtype=bool)
+        full[y0:y1, x0:x1] = m
+        out.append(full)
+    keep = [i for i, m in enumerate(out) if m.any()]
+    return Clusters([out[i] for i in keep], np.asarray(clusters.centres_lab)[keep])

@@ -46,7 +46,12 @@ from perception.cloud import (
     project_on_plane,
     resample_chain,
 )
-from perception.clustering import Clusters, cluster_cables, give_blended_seams
+from perception.clustering import (
+    Clusters,
+    cluster_cables,
+    give_blended_seams,
+    give_edge_slivers,
+)
 from perception.deprojection import (
     InvalidDepthError,
     check_intrinsics,
@@ -71,6 +76,7 @@ from perception.ordering import (
     detect_endpoints,
     ordering_from_segments,
 )
+from perception.plain_view import gap_in_plain_view
 from perception.plane import Plane, fit_plane
 from perception.segmentation import (
     DEFAULT_PROMPT,
@@ -244,7 +250,9 @@ def find_clusters(
     colour clusters (:func:`cluster_cables`; pieces shorter than
     ``min_cable_length_m`` at the plane's distance, connectors, join the cluster they
     touch); ``default`` then gives the slivers of blended colour along the seam of two
-    touching cables back to them (:func:`give_blended_seams`) and splits a colour cluster
+    touching cables back to them (:func:`give_blended_seams`), a cable's shaded edge put
+    in another colour's cluster back to its cable (:func:`give_edge_slivers`), and splits
+    a colour cluster
     that holds several cables (same colour) into one cluster per cable, as its own traced
     and ordered chains show them (:func:`split_by_cables`; ``depth_m`` for their lift).
     ``partition="topology"``: by topology (:func:`separate_instances` on the skeleton
@@ -268,7 +276,7 @@ def find_clusters(
             seed=p.seed,
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
-            c = give_blended_seams(c, rgb)
+            c = give_edge_slivers(give_blended_seams(c, rgb))
             parts = [split_by_cables(m, depth_m, K, camera_pose, plane, p) for m in c.masks]
             c = Clusters(
                 [m for ms in parts for m in ms],
@@ -291,7 +299,9 @@ def split_by_cables(
 ) -> list[np.ndarray]:
     """One mask per cable of a colour cluster: the cluster's own stages (skeleton, trace
     through crossings, ordering across gaps, :func:`cluster_stages`) give its cables; with
-    two or more of at least ``min_cable_length_m`` each pixel goes to the nearest cable's
+    two or more of at least ``min_cable_length_m`` (a chain is cut where it spans a gap
+    or a join in plain view of the support: two identical cables' ends meeting in a V, not one
+    cable, :func:`_cut_in_plain_view`) each pixel goes to the nearest cable's
     curve in the image and also to every other one within a cable radius (the pixels of a
     crossing belong to both), so each cable is traced on its own and the tree, which fits
     one spline per cluster, reconstructs each (two cables of one colour). A cluster of one
@@ -301,7 +311,14 @@ def split_by_cables(
     pose = np.asarray(camera_pose, dtype=np.float64)
     radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
     o = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p).ordering
-    curves = [o.chain_points(c) for c in range(len(o.chains))]
+    r_px = max(1.0, radius_px(mask, skel))
+    curves = [
+        c
+        for k in range(len(o.chains))
+        for c in _cut_in_plain_view(
+            o.chain_points(k), mask, depth_m, K, pose, plane, radius, r_px, p.step_m
+        )
+    ]
     curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
     if len(curves) < 2:
         return [mask]
@@ -313,8 +330,35 @@ def split_by_cables(
         dist.append(cv2.distanceTransform(line, cv2.DIST_L2, 5))
     d = np.stack(dist)
     nearest = np.argmin(d, axis=0)
-    r_px = max(1.0, radius_px(mask, skel))
     return [mask & ((nearest == i) | (d[i] <= r_px)) for i in range(len(curves))]
+
+
+def _cut_in_plain_view(
+    curve: np.ndarray,
+    mask: np.ndarray,
+    depth_m: np.ndarray | None,
+    K: np.ndarray,
+    pose: np.ndarray,
+    plane: Plane,
+    radius: float,
+    r_px: float,
+    step_m: float,
+) -> list[np.ndarray]:
+    """One ordered curve (N, 3), cut wherever two consecutive points farther apart than
+    1.5 ``step_m`` (a gap, or close ends joined) span the bare support in plain view
+    (:func:`perception.plain_view.gap_in_plain_view`: nothing there could hide a cable,
+    so the ends are two cables' ends); without depth, the curve whole."""
+    if depth_m is None or curve.shape[0] < 2:
+        return [curve]
+    jumps = np.flatnonzero(np.linalg.norm(np.diff(curve, axis=0), axis=1) > 1.5 * step_m)
+    cuts = [
+        int(k) + 1
+        for k in jumps
+        if gap_in_plain_view(
+            project_to_image(curve[k : k + 2], K, pose), mask, depth_m, K, pose, plane, radius, r_px
+        )
+    ]
+    return np.split(curve, cuts) if cuts else [curve]
 
 
 def cable_radius_m(

@@ -1,10 +1,11 @@
-"""Colour clusters: the blended seam of two touching cables goes back to them."""
+"""Colour clusters: the blended seam of two touching cables goes back to them, and a
+cable's edge put in another colour cluster goes back to its cable."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from perception.clustering import Clusters, give_blended_seams
+from perception.clustering import Clusters, give_blended_seams, give_edge_slivers
 
 RED, BLUE, BLACK = (175, 35, 30), (30, 70, 170), (22, 22, 24)
 SEAM = (80, 45, 85)  # a dark red-blue blend, as the renderer's shading gives at a seam
@@ -51,3 +52,47 @@ def test_two_clusters_are_left_as_they_are():
     two = Clusters(clusters.masks[1:], clusters.centres_lab[1:])
     out = give_blended_seams(two, rgb)
     assert all(np.array_equal(a, b) for a, b in zip(out.masks, two.masks, strict=True))
+
+
+def _orange_with_a_red_edge():
+    """An orange bar whose 2-px dark lower edge HDBSCAN put in the red cluster, and a
+    red bar apart: two clusters."""
+    orange = np.zeros((80, 200), bool)
+    red = orange.copy()
+    edge = orange.copy()
+    orange[10:22, 20:180] = True
+    edge[22:24, 30:170] = True
+    red[50:62, 20:180] = True
+    return Clusters([orange, red | edge], np.zeros((2, 3))), orange, red, edge
+
+
+def test_a_sliver_along_another_cable_goes_to_that_cable():
+    clusters, orange, red, edge = _orange_with_a_red_edge()
+    out = give_edge_slivers(clusters)
+    assert len(out) == 2
+    assert np.array_equal(out.masks[0], orange | edge)  # the edge is the orange cable's
+    assert np.array_equal(out.masks[1], red)  # the red cable keeps every pixel
+
+
+def test_a_thin_cable_beside_another_stays():
+    """A cable half as wide as the other, touching it along its length, is no sliver:
+    the opening keeps it, so it stays in its own cluster."""
+    clusters, orange, red, _ = _orange_with_a_red_edge()
+    thin = np.zeros_like(orange)
+    thin[22:28, 20:180] = True  # 6 px wide against 12, touching the orange bar
+    two = Clusters([orange, red | thin], np.zeros((2, 3)))
+    out = give_edge_slivers(two)
+    assert np.array_equal(out.masks[1], red | thin)
+
+
+def test_a_sliver_of_the_cable_itself_stays():
+    """A thin piece attached to its own cable's body (a tapering tip) is not given away,
+    even where it touches another cable."""
+    clusters, orange, red, _ = _orange_with_a_red_edge()
+    tip = np.zeros_like(orange)
+    tip[60:62, 180:196] = True  # a 2-px tip on the red bar's end
+    other = np.zeros_like(orange)
+    other[62:74, 150:199] = True  # another cable right under the tip
+    three = Clusters([orange | other, red | tip], np.zeros((2, 3)))
+    out = give_edge_slivers(three)
+    assert np.array_equal(out.masks[1], red | tip)
