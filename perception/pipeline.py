@@ -69,6 +69,7 @@ from perception.instances import (
     separate_instances,
 )
 from perception.masks import binarize, check_same_shape, process_cable_mask
+from perception.off_support import drop_off_support
 from perception.ordering import (
     MODES,
     Ordering,
@@ -251,7 +252,9 @@ def find_clusters(
     ``min_cable_length_m`` at the plane's distance, connectors, join the cluster they
     touch); ``default`` then gives the slivers of blended colour along the seam of two
     touching cables back to them (:func:`give_blended_seams`), a cable's shaded edge put
-    in another colour's cluster back to its cable (:func:`give_edge_slivers`), and splits
+    in another colour's cluster back to its cable (:func:`give_edge_slivers`), drops the
+    pieces that stand far higher above the plane than their width allows (a block's
+    edge: :func:`perception.off_support.drop_off_support`, with depth), and splits
     a colour cluster
     that holds several cables (same colour) into one cluster per cable, as its own traced
     and ordered chains show them (:func:`split_by_cables`; ``depth_m`` for their lift).
@@ -277,6 +280,10 @@ def find_clusters(
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
             c = give_edge_slivers(give_blended_seams(c, rgb))
+            if depth_m is not None:
+                kept = drop_off_support(c.masks, depth_m, K, camera_pose, plane)
+                idx = [i for i, m in enumerate(kept) if m.any()]
+                c = Clusters([kept[i] for i in idx], np.asarray(c.centres_lab)[idx])
             parts = [split_by_cables(m, depth_m, K, camera_pose, plane, p) for m in c.masks]
             c = Clusters(
                 [m for ms in parts for m in ms],
