@@ -46,3 +46,41 @@ def test_a_piece_without_depth_is_kept():
     depth[edge] = np.nan
     masks = drop_off_support([cable, edge], depth, K, POSE, PLANE)
     assert np.array_equal(masks[0], cable) and np.array_equal(masks[1], edge)
+
+
+def test_a_block_top_wider_than_any_cable_is_dropped():
+    """A block's top face 2 cm up, as wide as 6 cables: its own width would allow
+    that height; the cables' typical width does not."""
+    cable, _, depth = _scene(0.025)
+    top = np.zeros_like(cable)
+    top[120:200, 100:160] = True  # 60 x 80 px, about 5 x 6.6 cm
+    depth[top] = Z - 0.02
+    (out,) = drop_off_support([cable | top], depth, K, POSE, PLANE)
+    assert np.array_equal(out, cable)
+
+
+def test_a_sheet_face_on_the_cables_is_dropped_but_two_cables_side_by_side_kept():
+    """A sheet resting on the cables, 8 mm up and 80 px wide, is no cable; two cables
+    touching side by side (twice a cable's width) are."""
+    cable, _, depth = _scene(0.025)
+    sheet = np.zeros_like(cable)
+    sheet[120:200, 100:180] = True
+    depth[sheet] = Z - 0.008
+    pair = np.zeros_like(cable)
+    pair[210:226, 40:280] = True  # two 8-px cables side by side
+    depth[pair] = Z - 0.006
+    (out,) = drop_off_support([cable | sheet | pair], depth, K, POSE, PLANE)
+    assert np.array_equal(out, cable | pair)
+
+
+def test_a_cable_leaving_a_sheet_face_of_its_colour_stays():
+    cable, _, depth = _scene(0.025)
+    sheet = np.zeros_like(cable)
+    sheet[120:200, 100:180] = True
+    depth[sheet] = Z - 0.008
+    tail = np.zeros_like(cable)
+    tail[156:164, 180:300] = True  # a cable coming out from under the sheet
+    depth[tail] = Z - 0.006
+    (out,) = drop_off_support([cable | sheet | tail], depth, K, POSE, PLANE)
+    assert not (out & sheet).any()
+    assert out[tail].mean() >= 0.9 and np.array_equal(out & cable, cable)
