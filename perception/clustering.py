@@ -368,27 +368,32 @@ def give_edge_slivers(
     k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
     k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
-    moves: list[tuple[int, np.ndarray, int]] = []
+    moves: list[tuple[int, tuple[slice, slice], np.ndarray, int]] = []
     for k, m in enumerate(sub):
         body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
         _, parts = cv2.connectedComponents(m.astype(np.uint8), connectivity=8)
         part_px = np.bincount(parts.ravel())
-        n, labels = cv2.connectedComponents((m & ~body).astype(np.uint8), connectivity=8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            (m & ~body).astype(np.uint8), connectivity=8
+        )
         for c in range(1, n):
-            piece = labels == c
-            size = float(piece.sum())
-            whole = part_px[parts[piece]].max()  # the piece's connected part of the cluster
+            x, y, w, h, size = stats[c]
+            win = (slice(y, y + h), slice(x, x + w))  # the piece's box (near: within it)
+            piece = labels[win] == c
+            whole = part_px[parts[win][piece]].max()  # the piece's connected part of the cluster
             if whole - size > max_own * size:
                 continue  # an appendage of the cluster's own body (a tapering tip)
-            along = [(piece & near[j]).sum() / size if j != k else 0.0 for j in range(len(sub))]
+            along = [
+                (piece & near[j][win]).sum() / size if j != k else 0.0 for j in range(len(sub))
+            ]
             j = int(np.argmax(along))
             if along[j] >= min_along and sum(a > 0 for a in along) == 1:
-                moves.append((k, piece, j))
+                moves.append((k, win, piece, j))
     if not moves:
         return clusters
-    for k, piece, j in moves:
-        sub[k] &= ~piece
-        sub[j] |= piece
+    for k, win, piece, j in moves:
+        sub[k][win] &= ~piece
+        sub[j][win] |= piece
     out = []
     for m in sub:
         full = np.zeros(union.shape, dtype=bool)

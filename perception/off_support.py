@@ -32,7 +32,8 @@ def drop_off_support(
     times the cable diameter there: the smaller of the piece's own width (twice its
     largest inscribed radius) and the cables' typical width (the median of the
     pieces' widths weighted by their lengths, so a block's wide face does not set it),
-    in metres at the piece's distance; and, of the pieces more than
+    in metres at the piece's distance (the height from at most about 2000 of the
+    piece's pixels); and, of the pieces more than
     ``max_width_ratio`` times as wide as the typical width, the part that wide (a cable
     leaving it stays). The height test needs ``min_piece_px`` valid
     depth pixels on the piece (else no evidence). Masks left empty are returned empty."""
@@ -48,7 +49,8 @@ def drop_off_support(
             inside = cv2.distanceTransform(np.pad(piece, 1).astype(np.uint8), cv2.DIST_L2, 5)
             width_px = 2.0 * float(inside.max())
             vv, uu = np.nonzero(piece)
-            vv, uu = vv + y, uu + x
+            step = max(1, vv.size // 1000)  # the median of 1000 pixels is enough
+            vv, uu = vv[::step] + y, uu[::step] + x
             ok = valid_depth(depth[vv, uu])
             height = dist = np.nan
             if ok.sum() >= min_piece_px:
