@@ -252,19 +252,22 @@ def find_clusters(
     ``min_cable_length_m`` at the plane's distance, connectors, join the cluster they
     touch); ``default`` then gives the slivers of blended colour along the seam of two
     touching cables back to them (:func:`give_blended_seams`), a cable's shaded edge put
-    in another colour's cluster back to its cable (:func:`give_edge_slivers`), drops the
-    pieces that stand far higher above the plane than their width allows (a block's
-    edge: :func:`perception.off_support.drop_off_support`, with depth), and splits
-    a colour cluster
-    that holds several cables (same colour) into one cluster per cable, as its own traced
-    and ordered chains show them (:func:`split_by_cables`; ``depth_m`` for their lift).
+    in another colour's cluster back to its cable (:func:`give_edge_slivers`), drops
+    (with depth) the pieces that cannot be a cable on the support, far higher above the
+    plane or far wider than a cable (a block's edge, a sheet's face:
+    :func:`perception.off_support.drop_off_support`), and splits a colour cluster that
+    holds several cables (same colour) into one cluster per cable, as its own traced and
+    ordered chains show them, cut where they span the bare support in plain view
+    (:func:`split_by_cables`; ``depth_m`` for their lift).
     ``partition="topology"``: by topology (:func:`separate_instances` on the skeleton
     of all cable pixels, chains linked across gaps only on evidence by
     :func:`link_across_gaps`), one cluster per linked cable; each cluster is then
-    skeletonised and traced on its own (:func:`cluster_stages`). On the simulated case
-    studies topology is still less accurate than colour (cs1_clear centreline 1.39 vs
-    1.03 mm, cs2_occluded 1.24 vs 1.09 mm), so colour stays the 3-D default; the
-    ``twins`` scene (two identical cables) needs topology."""
+    skeletonised and traced on its own (:func:`cluster_stages`). With vision alone
+    (``bench/bench_partition.py``, 6 named + 30 random scenes) topology is far less
+    accurate than colour (random scenes: 13 % vs 33 % topology right, 57.5 % vs 80.5 %
+    complete at be54158): it links across an occluder only on 2-D evidence, in separate
+    clusters that the 3-D ordering can no longer join, so colour stays the 3-D default;
+    the ``twins`` scene (two identical cables) is right with both."""
     if p.partition not in ("colour", "topology"):
         raise ValueError(f"partition must be 'colour' or 'topology', got {p.partition!r}")
     mask = np.asarray(cable_mask, dtype=bool)
