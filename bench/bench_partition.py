@@ -82,9 +82,7 @@ def main() -> int:
     args = ap.parse_args()
     parts = tuple(args.partitions)
     rows: dict[str, list[dict]] = {p: [] for p in parts}
-    print(
-        "| scene | " + " | ".join(f"{p}: curves/true, topology, compl, cl mm" for p in parts)
-    )
+    print("| scene | " + " | ".join(f"{p}: curves/true, topology, compl, cl mm" for p in parts))
     print("|---|" + "---|" * len(parts))
     for name, scene in _scenes(args.scenes, args.random, args.seed):
         frame, truth = _render(scene)
