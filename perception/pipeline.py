@@ -46,7 +46,12 @@ from perception.cloud import (
     project_on_plane,
     resample_chain,
 )
-from perception.clustering import Clusters, cluster_cables, give_blended_seams
+from perception.clustering import (
+    Clusters,
+    cluster_cables,
+    give_blended_seams,
+    give_edge_slivers,
+)
 from perception.deprojection import (
     InvalidDepthError,
     check_intrinsics,
@@ -64,6 +69,7 @@ from perception.instances import (
     separate_instances,
 )
 from perception.masks import binarize, check_same_shape, process_cable_mask
+from perception.off_support import drop_off_support
 from perception.ordering import (
     MODES,
     Ordering,
@@ -71,6 +77,7 @@ from perception.ordering import (
     detect_endpoints,
     ordering_from_segments,
 )
+from perception.plain_view import gap_in_plain_view
 from perception.plane import Plane, fit_plane
 from perception.segmentation import (
     DEFAULT_PROMPT,
@@ -263,17 +270,24 @@ def find_clusters(
     colour clusters (:func:`cluster_cables`; pieces shorter than
     ``min_cable_length_m`` at the plane's distance, connectors, join the cluster they
     touch); ``default`` then gives the slivers of blended colour along the seam of two
-    touching cables back to them (:func:`give_blended_seams`) and splits a colour cluster
-    that holds several cables (same colour) into one cluster per cable, as its own traced
-    and ordered chains show them (:func:`split_by_cables`; ``depth_m`` for their lift).
+    touching cables back to them (:func:`give_blended_seams`), a cable's shaded edge put
+    in another colour's cluster back to its cable (:func:`give_edge_slivers`), drops
+    (with depth) the pieces that cannot be a cable on the support, far higher above the
+    plane or far wider than a cable (a block's edge, a sheet's face:
+    :func:`perception.off_support.drop_off_support`), and splits a colour cluster that
+    holds several cables (same colour) into one cluster per cable, as its own traced and
+    ordered chains show them, cut where they span the bare support in plain view
+    (:func:`split_by_cables`; ``depth_m`` for their lift).
     ``partition="topology"``: by topology (:func:`separate_instances` on the skeleton
     of all cable pixels, chains linked across gaps only on evidence by
     :func:`link_across_gaps`), one cluster per linked cable; each cluster is then
-    skeletonised and traced on its own (:func:`cluster_stages`). On the simulated case
-    studies topology is still less accurate than colour (cs1_clear centreline 1.39 vs
-    1.03 mm, cs2_occluded 1.24 vs 1.09 mm), so colour stays the 3-D default; the
-    ``twins`` scene (two identical cables) needs topology. ``timer`` times the stages
-    run on each cluster while splitting (:func:`run_visual_pipeline`'s)."""
+    skeletonised and traced on its own (:func:`cluster_stages`). With vision alone
+    (``bench/bench_partition.py``, 6 named + 30 random scenes) topology is far less
+    accurate than colour (random scenes: 13 % vs 33 % topology right, 57.5 % vs 80.5 %
+    complete at be54158): it links across an occluder only on 2-D evidence, in separate
+    clusters that the 3-D ordering can no longer join, so colour stays the 3-D default;
+    the ``twins`` scene (two identical cables) is right with both. ``timer`` times the
+    stages run on each cluster while splitting (:func:`run_visual_pipeline`'s)."""
     if p.partition not in ("colour", "topology"):
         raise ValueError(f"partition must be 'colour' or 'topology', got {p.partition!r}")
     mask = np.asarray(cable_mask, dtype=bool)
@@ -288,7 +302,11 @@ def find_clusters(
             seed=p.seed,
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
-            c = give_blended_seams(c, rgb)
+            c = give_edge_slivers(give_blended_seams(c, rgb))
+            if depth_m is not None:
+                kept = drop_off_support(c.masks, depth_m, K, camera_pose, plane)
+                idx = [i for i, m in enumerate(kept) if m.any()]
+                c = Clusters([kept[i] for i in idx], np.asarray(c.centres_lab)[idx])
             split = [_split_by_cables(m, depth_m, K, camera_pose, plane, p, timer) for m in c.masks]
             parts = [ms for ms, _ in split]
             c = Clusters(
@@ -314,7 +332,9 @@ def split_by_cables(
 ) -> list[np.ndarray]:
     """One mask per cable of a colour cluster: the cluster's own stages (skeleton, trace
     through crossings, ordering across gaps, :func:`cluster_stages`) give its cables; with
-    two or more of at least ``min_cable_length_m`` each pixel goes to the nearest cable's
+    two or more of at least ``min_cable_length_m`` (a chain is cut where it spans a gap
+    or a join in plain view of the support: two identical cables' ends meeting in a V, not one
+    cable, :func:`_cut_in_plain_view`) each pixel goes to the nearest cable's
     curve in the image and also to every other one within a cable radius (the pixels of a
     crossing belong to both), so each cable is traced on its own and the tree, which fits
     one spline per cluster, reconstructs each (two cables of one colour). A cluster of one
@@ -342,7 +362,14 @@ def _split_by_cables(
         radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
     stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer)
     o = stages.ordering
-    curves = [o.chain_points(c) for c in range(len(o.chains))]
+    r_px = max(1.0, radius_px(mask, skel))
+    curves = [
+        c
+        for k in range(len(o.chains))
+        for c in _cut_in_plain_view(
+            o.chain_points(k), mask, depth_m, K, pose, plane, radius, r_px, p.step_m
+        )
+    ]
     curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
     if len(curves) < 2:
         return [mask], stages
@@ -354,8 +381,35 @@ def _split_by_cables(
         dist.append(cv2.distanceTransform(line, cv2.DIST_L2, 5))
     d = np.stack(dist)
     nearest = np.argmin(d, axis=0)
-    r_px = max(1.0, radius_px(mask, skel))
     return [mask & ((nearest == i) | (d[i] <= r_px)) for i in range(len(curves))], None
+
+
+def _cut_in_plain_view(
+    curve: np.ndarray,
+    mask: np.ndarray,
+    depth_m: np.ndarray | None,
+    K: np.ndarray,
+    pose: np.ndarray,
+    plane: Plane,
+    radius: float,
+    r_px: float,
+    step_m: float,
+) -> list[np.ndarray]:
+    """One ordered curve (N, 3), cut wherever two consecutive points farther apart than
+    1.5 ``step_m`` (a gap, or close ends joined) span the bare support in plain view
+    (:func:`perception.plain_view.gap_in_plain_view`: nothing there could hide a cable,
+    so the ends are two cables' ends); without depth, the curve whole."""
+    if depth_m is None or curve.shape[0] < 2:
+        return [curve]
+    jumps = np.flatnonzero(np.linalg.norm(np.diff(curve, axis=0), axis=1) > 1.5 * step_m)
+    cuts = [
+        int(k) + 1
+        for k in jumps
+        if gap_in_plain_view(
+            project_to_image(curve[k : k + 2], K, pose), mask, depth_m, K, pose, plane, radius, r_px
+        )
+    ]
+    return np.split(curve, cuts) if cuts else [curve]
 
 
 def cable_radius_m(
