@@ -175,32 +175,39 @@ class DampedLeastSquaresIK:
         """
         model, data = self.model, self.data
         lam2 = self.params.damping**2
-        tol_p, tol_r = tolerance
+        tol_p2, tol_r2 = tolerance[0] ** 2, tolerance[1] ** 2
         max_step = self.params.max_step_rad
         lower, upper = self.lower, self.upper
         Q = np.empty((len(targets), model.nq))
         q = np.clip(np.asarray(q_start, dtype=float), lower, upper)
         reg = lam2 * np.eye(6)
+        # The pose of the frame at q is kept current after every step (forward kinematics
+        # only); the Jacobians are computed only when a step is taken. Most samples are
+        # reached after one step, and the next sample starts from the same q, so its
+        # first check costs no kinematics at all.
+        pin.forwardKinematics(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, frame_id)
         for i, T in enumerate(targets):
             target = pin.SE3(T[:3, :3], T[:3, 3])
             reached = False
             for _ in range(max_iterations):
-                pin.computeJointJacobians(model, data, q)
-                pin.updateFramePlacement(model, data, frame_id)
-                i_M_d = data.oMf[frame_id].actInv(target)
+                i_M_d = oMf.actInv(target)
                 err = pin.log6(i_M_d).vector
-                if np.dot(err[:3], err[:3]) <= tol_p * tol_p and (
-                    np.dot(err[3:], err[3:]) <= tol_r * tol_r
-                ):
+                e_p, e_r = err[:3], err[3:]
+                if np.dot(e_p, e_p) <= tol_p2 and np.dot(e_r, e_r) <= tol_r2:
                     reached = True
                     break
-                J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL)
-                J = pin.Jlog6(i_M_d.inverse()) @ J
+                pin.computeJointJacobians(model, data, q)
+                J = pin.Jlog6(i_M_d.inverse()) @ pin.getFrameJacobian(
+                    model, data, frame_id, pin.LOCAL
+                )
                 dq = J.T @ _solve_spd(J @ J.T + reg, err)
-                biggest = float(np.max(np.abs(dq)))
+                biggest = abs(dq).max()
                 if biggest > max_step:
                     dq *= max_step / biggest
                 q = np.minimum(np.maximum(q + dq, lower), upper)
+                pin.forwardKinematics(model, data, q)
+                oMf = pin.updateFramePlacement(model, data, frame_id)
             if not reached:
                 Q[i:] = q
                 return Q, i

@@ -68,6 +68,7 @@ class SIA5F:
         if not path.is_file():
             raise FileNotFoundError(f"SIA5F URDF not found: {path}")
         self.model: pin.Model = pin.buildModelFromUrdf(str(path))
+        self._frame_ids: dict[str, int] = {}  # frames are only ever appended: ids stay
         if self.model.nq != N_JOINTS:
             raise ValueError(f"URDF {path} has {self.model.nq} joints, the SIA5F has {N_JOINTS}")
         flange_id = self._frame_id_or_raise("flange")
@@ -101,10 +102,14 @@ class SIA5F:
         return self._ik.q_rest.copy()
 
     def _frame_id_or_raise(self, frame: str) -> int:
+        fid = self._frame_ids.get(frame)
+        if fid is not None:
+            return fid
         if not self.model.existFrame(frame):
             known = ", ".join(f.name for f in self.model.frames if f.name != "universe")
             raise ValueError(f"unknown frame {frame!r}; known frames: {known}")
-        return self.model.getFrameId(frame)
+        fid = self._frame_ids[frame] = self.model.getFrameId(frame)
+        return fid
 
     def check_q(self, q: np.ndarray, what: str = "q") -> np.ndarray:
         """``q`` as a float array of shape (7,), or ValueError naming the problem."""

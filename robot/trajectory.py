@@ -135,6 +135,39 @@ class LinePlan:
 _TRACKING_TOL = (1e-9, 1e-8)
 
 
+def sample_states(traj: Trajectory, times: np.ndarray) -> np.ndarray:
+    """(N, 3, DoFs) position, velocity, acceleration of a ruckig trajectory at ``times``.
+
+    The very arithmetic of ``Trajectory.at_time`` (ruckig's ``integrate`` on each
+    degree of freedom's phase at each time, constant acceleration past the end),
+    done for all times at once: bit-identical to calling ``at_time`` per time
+    (``tests/robot/test_trajectory.py``). Times at or past the duration (ruckig
+    then integrates from its own phase sums, which a synchronised profile does
+    not expose), a trajectory of several sections, and a profile that starts
+    with a brake phase are sampled with ``at_time``.
+    """
+    times = np.asarray(times, dtype=float)
+    sections = traj.profiles
+    if len(sections) != 1 or any(pr.brake.duration > 0 for pr in sections[0]):
+        return np.array([traj.at_time(float(t)) for t in times])
+    out = np.empty((len(times), 3, len(sections[0])))
+    for dof, profile in enumerate(sections[0]):
+        t_sum = np.cumsum(np.asarray(profile.t, dtype=float))
+        index = np.searchsorted(t_sum, times, side="right")  # std::upper_bound
+        index[times >= t_sum[-1]] = 7  # the end state, held with its acceleration
+        t = np.where(index > 0, times - t_sum[np.maximum(index - 1, 0)], times)
+        p0 = np.asarray(profile.p, dtype=float)[index]
+        v0 = np.asarray(profile.v, dtype=float)[index]
+        a0 = np.asarray(profile.a, dtype=float)[index]
+        j = np.append(np.asarray(profile.j, dtype=float), 0.0)[index]
+        out[:, 0, dof] = p0 + t * (v0 + t * (a0 / 2 + t * j / 6))
+        out[:, 1, dof] = v0 + t * (a0 + t * j / 2)
+        out[:, 2, dof] = a0 + t * j
+    for i in np.flatnonzero(times >= traj.duration):
+        out[i] = traj.at_time(float(times[i]))
+    return out
+
+
 def _finite_differences(x: np.ndarray, times: np.ndarray) -> np.ndarray:
     if len(x) < 2:
         return np.zeros_like(x)
@@ -326,12 +359,8 @@ class TrajectoryPlanner:
 
     def _sample(self, traj: Trajectory, dofs: int) -> JointTrajectory:
         times = self._sample_times(traj.duration)
-        P = np.empty((len(times), dofs))
-        V = np.empty_like(P)
-        A = np.empty_like(P)
-        for i, t in enumerate(times):
-            p, v, a = traj.at_time(float(t))
-            P[i], V[i], A[i] = p, v, a
+        S = sample_states(traj, times)
+        P, V, A = (np.ascontiguousarray(S[:, k, :dofs]) for k in range(3))
         return JointTrajectory(times=times, positions=P, velocities=V, accelerations=A)
 
     def _sigma_limits(
@@ -388,7 +417,7 @@ class TrajectoryPlanner:
         limits: tuple[float, float, float],
     ) -> LinePlan:
         times = self._sample_times(traj.duration)
-        S = np.array([traj.at_time(float(t)) for t in times])[:, :, 0]  # (N, 3): σ, σ̇, σ̈
+        S = sample_states(traj, times)[:, :, 0]  # (N, 3): σ, σ̇, σ̈
         poses = line.pose(S[:, 0])
         k = self.kinematics
         lim = self.limits

@@ -16,6 +16,7 @@ from robot.clock import VirtualClock
 from robot.device import Device
 from robot.interfaces import JointTrajectory, MotionResult, MotionStatus
 from robot.kinematics import SIA5F
+from robot.trajectory import sample_states
 
 
 def _pose(columns: tuple[list[float], list[float], list[float]], p: list[float]) -> np.ndarray:
@@ -105,6 +106,7 @@ class SimArm(Device):
         self._stop_t0 = 0.0
         self._connected = False
         self.executed: list[JointTrajectory] = []  # every trajectory accepted, for tests/records
+        self._true_poses: dict[str, tuple[bytes, np.ndarray]] = {}  # name -> (joints, pose)
 
     # -- Arm protocol ------------------------------------------------------------------------
     @property
@@ -160,10 +162,21 @@ class SimArm(Device):
         return self.kinematics.fk(self._q, frame)
 
     def true_frame_pose(self, name: str) -> np.ndarray:
-        """``world_T_<name>`` with the true calibration (falls back to the model's frame)."""
+        """``world_T_<name>`` with the true calibration (falls back to the model's frame).
+
+        The last pose of each frame is kept with the joints it was computed at: the
+        pad's pose is asked for at every tactile sample, mostly with the arm at rest.
+        """
+        key = self._q.tobytes()
+        cached = self._true_poses.get(name)
+        if cached is not None and cached[0] == key:
+            return cached[1].copy()
         if name in self.tool_frames_true:
-            return self.kinematics.fk(self._q, "flange") @ self.tool_frames_true[name]
-        return self.kinematics.fk(self._q, name)
+            pose = self.kinematics.fk(self._q, "flange") @ self.tool_frames_true[name]
+        else:
+            pose = self.kinematics.fk(self._q, name)
+        self._true_poses[name] = (key, pose)
+        return pose.copy()
 
     # -- internals ---------------------------------------------------------------------------
     def _stop_active(self, status: MotionStatus, reason: str) -> None:
@@ -199,10 +212,8 @@ class SimArm(Device):
         Ruckig(7).calculate(inp, traj)
         dt = self.clock.step_s
         times = np.append(np.arange(0.0, traj.duration, dt), traj.duration)
-        samples = [traj.at_time(float(t)) for t in times]
-        P = np.array([s[0] for s in samples])
-        V = np.array([s[1] for s in samples])
-        A = np.array([s[2] for s in samples])
+        S = sample_states(traj, times)
+        P, V, A = (np.ascontiguousarray(S[:, k]) for k in range(3))
         return JointTrajectory(times, P, V, A)
 
     def _step(self, t: float) -> None:

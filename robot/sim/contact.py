@@ -37,6 +37,8 @@ from robot.sim.world import World
 
 ADC_BITS = 12
 ADC_V_REF = 3.3
+#: a surface this far in front of the pad's face cannot touch it, whatever the rounding
+_CLEAR_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -181,6 +183,9 @@ class ContactModel:
         w = np.exp(-d2 / (2 * self.pad.spread_sigma**2))
         self._weights = w / w.sum(axis=1, keepdims=True)
         self._half_diag = 0.5 * float(np.hypot(*self.pad.face_size))
+        self._sample_reach = float(np.max(np.hypot(xy[:, 0], xy[:, 1])))
+        # the last pose deformation() saw and its map
+        self._last: tuple[bytes | None, np.ndarray] = (None, np.zeros(0))
         self._face_half = np.asarray(self.pad.face_size) / 2
         centers, radii = self.world.touchable_spheres()
         self._centers, self._radii = centers, radii
@@ -204,22 +209,64 @@ class ContactModel:
         ]
 
     def deformation(self, world_T_pad: np.ndarray) -> np.ndarray:
-        """(rows, cols) compression in metres at the pad pose ``world_T_pad``."""
+        """(rows, cols) compression in metres at the pad pose ``world_T_pad``.
+
+        Two shortcuts give the very numbers of the full computation at a fraction
+        of its cost: the map of the last pose is kept (a pad at rest is sampled
+        at 1 kHz), and a pad whose face provably lies in front of every surface
+        near it (:meth:`_clear_of_surfaces`) reads exactly zero.
+        """
         T = np.asarray(world_T_pad, dtype=float)
         if T.shape != (4, 4):
             raise ValueError(f"world_T_pad must be 4 x 4, got shape {T.shape}")
+        key = T.tobytes()
+        last_key, last_map = self._last  # one read: the emulator's thread samples too
+        if key == last_key:
+            return last_map.copy()
         R, t = T[:3, :3], T[:3, 3]
-        a = R[:, 2]
-        points = t + self._samples @ R[:, :2].T  # (M, 3) world
-        height = self._plane_height(points, a)
         idx = self._tree.query_ball_point(t, self._query_radius)
-        if idx:
-            height = np.maximum(height, self._sphere_height(np.asarray(idx), R, t))
-        for box in self._boxes:
-            if np.linalg.norm(box.center - t) < box.reach + self._half_diag + 0.01:
+        boxes = [
+            box
+            for box in self._boxes
+            if np.linalg.norm(box.center - t) < box.reach + self._half_diag + 0.01
+        ]
+        if not boxes and self._clear_of_surfaces(R, t, idx):
+            out = np.zeros((self.pad.rows, self.pad.cols))
+        else:
+            a = R[:, 2]
+            points = t + self._samples @ R[:, :2].T  # (M, 3) world
+            height = self._plane_height(points, a)
+            if idx:
+                height = np.maximum(height, self._sphere_height(np.asarray(idx), R, t))
+            for box in boxes:
                 height = np.maximum(height, self._box_height(box, points, a))
-        indentation = np.clip(height, 0.0, self.pad.elastomer_thickness)
-        return (self._weights @ indentation).reshape(self.pad.rows, self.pad.cols)
+            indentation = np.clip(height, 0.0, self.pad.elastomer_thickness)
+            out = (self._weights @ indentation).reshape(self.pad.rows, self.pad.cols)
+        self._last = (key, out)
+        return out.copy()
+
+    def _clear_of_surfaces(self, R: np.ndarray, t: np.ndarray, idx: list[int]) -> bool:
+        """True when no sample of the face can be indented by the plane or the spheres ``idx``.
+
+        Upper bounds of the heights :meth:`_plane_height` and :meth:`_sphere_height`
+        would compute: a sample ``x = t + R[:, :2] xy`` sees the plane at
+        ``((p - t)·n - xy·(R[:, :2]ᵀ n)) / (n·a) <= ((p - t)·n + |xy|max |R[:, :2]ᵀ n|) / (n·a)``,
+        and a sphere at ``z + sqrt(r² - dx² - dy²) <= z + r`` in the pad frame.
+        Both below -1 nm (far beyond rounding) means every height is negative, so
+        the clipped indentation and the map are exactly zero.
+        """
+        a = R[:, 2]
+        n_dot_a = float(self._plane_n @ a)
+        if n_dot_a >= 1e-3:
+            reach = self._sample_reach * float(np.linalg.norm(R[:, :2].T @ self._plane_n))
+            if (float((self._plane_p - t) @ self._plane_n) + reach) / n_dot_a > -_CLEAR_M:
+                return False
+        if idx:
+            ii = np.asarray(idx)
+            z = (self._centers[ii] - t) @ a
+            if float(np.max(z + self._radii[ii])) > -_CLEAR_M:
+                return False
+        return True
 
     def volts(
         self, deformation_m: np.ndarray, rng: np.random.Generator | None = None

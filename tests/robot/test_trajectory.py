@@ -10,7 +10,13 @@ from scipy.spatial.transform import Rotation
 
 from robot.kinematics import SIA5F
 from robot.sim.arm import NOMINAL_Q_HOME, NOMINAL_TOOL_FRAMES
-from robot.trajectory import CartesianLine, MotionLimits, TrajectoryError, TrajectoryPlanner
+from robot.trajectory import (
+    CartesianLine,
+    MotionLimits,
+    TrajectoryError,
+    TrajectoryPlanner,
+    sample_states,
+)
 
 ARM = SIA5F(tool_frames=NOMINAL_TOOL_FRAMES)
 LIMITS = MotionLimits(velocity_scaling=0.5)
@@ -174,3 +180,37 @@ def test_lines_respect_every_limit_at_every_sample(dp, yaw_deg) -> None:
     _assert_within_limits(plan.trajectory, PLANNER, jerk=False)
     end = ARM.fk(plan.trajectory.positions[-1], "pad")
     np.testing.assert_allclose(end[:3, 3], goal[:3, 3], atol=1e-5)
+
+
+@pytest.mark.parametrize("dofs", [1, 7])
+def test_sampling_all_times_at_once_is_bit_identical_to_ruckigs_at_time(dofs) -> None:
+    """Position and velocity interfaces, from rest and from moving states (brake phases too),
+    at every control period, at the duration and past it."""
+    from ruckig import ControlInterface, InputParameter, Ruckig, Trajectory
+
+    rng = np.random.default_rng(3)
+    brakes = 0
+    for k in range(30 if dofs == 1 else 8):
+        inp = InputParameter(dofs)
+        if k % 2:
+            inp.control_interface = ControlInterface.Velocity
+            inp.current_position = rng.uniform(0, 1, dofs).tolist()
+            inp.current_velocity = rng.uniform(-3, 3, dofs).tolist()
+            inp.current_acceleration = rng.uniform(-5, 5, dofs).tolist()
+            inp.target_velocity = [0.0] * dofs
+            inp.target_acceleration = [0.0] * dofs
+        else:
+            inp.current_position = rng.uniform(-1, 1, dofs).tolist()
+            inp.target_position = rng.uniform(-1, 1, dofs).tolist()
+        inp.max_velocity = rng.uniform(0.05, 3, dofs).tolist()
+        inp.max_acceleration = rng.uniform(0.5, 10, dofs).tolist()
+        inp.max_jerk = rng.uniform(1, 200, dofs).tolist()
+        traj = Trajectory(dofs)
+        Ruckig(dofs).calculate(inp, traj)
+        brakes += any(p.brake.duration > 0 for p in traj.profiles[0])
+        times = np.append(
+            np.arange(0.0, traj.duration, 1e-3), [traj.duration, traj.duration + 0.01]
+        )
+        want = np.array([traj.at_time(float(t)) for t in times])
+        assert sample_states(traj, times).tobytes() == want.tobytes()
+    assert brakes > 0

@@ -139,3 +139,40 @@ def test_told_calibration_matches_the_configuration_schema():
     bias, v = vm.volts(np.zeros((6, 2))), vm.volts(d)
     gain = np.asarray(told["gain_m_per_V"]).reshape(6, 2)
     assert np.allclose(gain * (bias - v) + told["offset_m"], d, rtol=0.05, atol=2e-6)
+
+
+def test_shortcuts_give_the_very_numbers_of_the_full_computation(cs2_world, monkeypatch):
+    """The kept last map and the provably-clear zero map are bit-identical to the full sum.
+
+    Poses descend onto a cable and onto the bare plane in 0.1 mm steps from 3 mm
+    above to 2 mm into it (so both sides of first contact), tilted up to 20 degrees,
+    each asked for twice (the second answer is the kept map).
+    """
+    rng = np.random.default_rng(5)
+    poses = []
+    for k in range(12):
+        base = _across_cable(cs2_world, 1, 60 + 15 * k, press=0.0, x_offset=0.002 * (k % 3))
+        if k % 4 == 3:  # the bare plane, far from the cable
+            base[:3, 3] = cs2_world.from_plane(np.array([[0.14, -0.11, 0.0]]))[0]
+        tilt = rng.normal(size=3)
+        tilt *= np.radians(20 * (k % 2)) / np.linalg.norm(tilt)
+        c, s, ax = np.cos(np.linalg.norm(tilt)), np.sin(np.linalg.norm(tilt)), tilt
+        ax = ax / max(np.linalg.norm(ax), 1e-12)
+        K = np.array([[0, -ax[2], ax[1]], [ax[2], 0, -ax[0]], [-ax[1], ax[0], 0]])
+        base[:3, :3] = (np.eye(3) + s * K + (1 - c) * K @ K) @ base[:3, :3]
+        for depth in np.arange(-0.003, 0.002, 0.0001):
+            T = base.copy()
+            T[:3, 3] -= depth * cs2_world.plane_normal
+            poses.append(T)
+    fast = ContactModel(cs2_world)
+    got = [(fast.deformation(T), fast.deformation(T)) for T in poses]
+    full = ContactModel(cs2_world)
+    monkeypatch.setattr(full, "_clear_of_surfaces", lambda *a: False)
+    zeros = touched = 0
+    for T, (first, again) in zip(poses, got, strict=True):
+        full._last = (None, np.zeros(0))  # no kept map
+        want = full.deformation(T)
+        assert first.tobytes() == want.tobytes() and again.tobytes() == want.tobytes()
+        zeros += not want.any()
+        touched += bool(want.any())
+    assert zeros > 100 and touched > 100  # both sides of first contact were checked
