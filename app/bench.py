@@ -200,6 +200,8 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
 
     Never raises: an exception becomes a row with status ``error`` and the
     exception as the reason. Wall time is the runner's own when it reports one.
+    The run's report is written without figures (the bench and sweep outputs use
+    none of them) unless the job says ``"figures": true``.
     """
     import py_trees
 
@@ -215,6 +217,7 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
                 config=Path(job["config"]) if job.get("config") else None,
                 out_dir=Path(job["out_dir"]),
                 seed=job.get("seed"),
+                figures=bool(job.get("figures", False)),
             )
         )
     except Exception as err:

@@ -48,6 +48,7 @@ class RunOptions:
     seed: int | None = None
     show_tree: bool = False
     rerun: Path | None = None
+    figures: bool = True  # draw the report's figures (a sweep's runs do not)
 
 
 @dataclass
@@ -243,7 +244,7 @@ def run_reconstruction(
     record.event("end", status=status, reason=reason)
     record.finish(result)
     record.close()
-    _write_report(out)
+    _write_report(out, figures=opts.figures)
     if opts.rerun is not None:
         _write_rerun(out, opts.rerun)
     return RunOutcome(
@@ -300,13 +301,13 @@ def _write_rerun(out: Path, rrd: Path) -> None:
         logger.close()
 
 
-def _write_report(out: Path) -> None:
+def _write_report(out: Path, figures: bool = True) -> None:
     try:
         from app.record.report import write_report
     except ModuleNotFoundError:
         return
     try:
-        write_report(out)
+        write_report(out, figures=figures)
     except Exception as err:  # a report must never turn a run into a failure
         log.error("could not write the report of %s: %s: %s", out, type(err).__name__, err)
         log.debug("report failed", exc_info=True)

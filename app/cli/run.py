@@ -44,6 +44,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed of the simulated cell")
     p.add_argument("--show-tree", action="store_true", help="show the live tree while it runs")
     p.add_argument(
+        "--no-figures",
+        dest="figures",
+        action="store_false",
+        help="write report.html without its figures (faster; `cabletouch report RUN` draws them)",
+    )
+    p.add_argument(
         "--rerun",
         type=Path,
         default=None,
@@ -135,6 +141,7 @@ def _run(args: argparse.Namespace) -> int:
         seed=args.seed,
         show_tree=args.show_tree,
         rerun=args.rerun,
+        figures=args.figures,
     )
     if args.serve:
         return _run_served(args, opts)

@@ -235,6 +235,11 @@ def _missing_html(record: LoadedRecord, figs: FigureSet) -> str:
     return f'<h2>Missing</h2><ul id="missing">{"".join(items)}</ul>'
 
 
+_NO_FIGURES_HTML = (
+    '<p id="no-figures">Not drawn for this run (<code>--no-figures</code>, as a sweep\'s runs '
+    "are); <code>cabletouch report RUN</code> draws them.</p>"
+)
+
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:960px;color:#222}
 table{border-collapse:collapse;margin:0.5em 0 1em}
@@ -248,9 +253,17 @@ pre{background:#f7f7f7;padding:0.6em;font-size:12px;overflow:auto}
 
 
 def render_html(
-    record: LoadedRecord, figs: FigureSet, embed: bool = False, elapsed_s: float | None = None
+    record: LoadedRecord,
+    figs: FigureSet,
+    embed: bool = False,
+    elapsed_s: float | None = None,
+    figures_drawn: bool = True,
 ) -> str:
-    """The report page of a loaded record whose figures are drawn."""
+    """The report page of a loaded record whose figures are drawn.
+
+    ``figures_drawn=False``: a page of the record without figures (a run of a
+    sweep); it says so and how to draw them.
+    """
     res = record.result or {}
     scene = res.get("scene") or record.manifest.get("scene", "?")
     mode = res.get("mode") or record.manifest.get("mode", "?")
@@ -278,7 +291,7 @@ def render_html(
 {_failures_html(record)}
 {_missing_html(record, figs)}
 <h2>Figures</h2>
-{_figures_html(figs, record.path, embed)}
+{_figures_html(figs, record.path, embed) if figures_drawn else _NO_FIGURES_HTML}
 {_clouds_html(record.path)}
 <h2>Configuration</h2>
 <details><summary>effective configuration (hash
@@ -290,9 +303,16 @@ def render_html(
 
 
 def write_report(
-    run_dir: str | Path, embed: bool = False, clock: Callable[[], float] = time.perf_counter
+    run_dir: str | Path,
+    embed: bool = False,
+    clock: Callable[[], float] = time.perf_counter,
+    figures: bool = True,
 ) -> Path:
     """Draw the figures of the record at ``run_dir`` and write its ``report.html``.
+
+    ``figures=False`` writes the same page (summary, missing inputs, clouds,
+    configuration) without drawing the figures: what a sweep's runs need, at a
+    fraction of the cost; ``cabletouch report RUN`` draws them later.
 
     Raises ``FileNotFoundError`` when ``run_dir`` is not a run record (no
     manifest), :class:`RecordError` when it is damaged (and then removes the
@@ -305,9 +325,10 @@ def write_report(
     except RecordError:
         remove_stale_report(Path(run_dir))
         raise
-    figs = render_figures(record)
+    figs = render_figures(record) if figures else FigureSet([])
     out = record.path / "report.html"
-    write_atomic(out, render_html(record, figs, embed=embed, elapsed_s=clock() - start))
+    page = render_html(record, figs, embed=embed, elapsed_s=clock() - start, figures_drawn=figures)
+    write_atomic(out, page)
     return out
 
 

@@ -60,6 +60,21 @@ def full_report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, _Page]:
     return out, _parse(out)
 
 
+def test_a_report_without_figures_has_the_same_numbers_and_says_how_to_draw_them(
+    full_report, tmp_path: Path
+) -> None:
+    """``write_report(figures=False)`` (a sweep's runs): the page's data, no PNG drawn."""
+    out, page = full_report
+    run = build_record(tmp_path / "run")
+    bare = write_report(run, figures=False)
+    bare_page = _parse(bare)
+    same = {k: v for k, v in page.cells.items() if k != "start_time"}  # a record of its own
+    assert {k: bare_page.cells[k] for k in same} == same and len(same) > 20
+    assert page.images and bare_page.images == [] and bare_page.skipped == []
+    assert not list((run / "figures").glob("*.png"))
+    assert "cabletouch report RUN" in bare.read_text()
+
+
 def test_summary_numbers_equal_result_json(full_report) -> None:
     out, page = full_report
     assert out == out.parent / "report.html"

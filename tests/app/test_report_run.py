@@ -34,8 +34,25 @@ def row(tmp_path_factory: pytest.TempPathFactory) -> dict:
             "seed": None,
             "config": None,
             "out_dir": str(out),
+            "figures": True,  # what `cabletouch run` draws; a bench job by default does not
         }
     )
+
+
+def test_a_bench_job_runs_without_figures_unless_it_asks(monkeypatch, tmp_path: Path) -> None:
+    import app.runner
+
+    seen = []
+
+    def fake_run(opts):
+        seen.append(opts.figures)
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(app.runner, "run_reconstruction", fake_run)
+    job = {"id": "x", "scene": "cs1_clear", "mode": "paper", "out_dir": str(tmp_path / "r")}
+    assert run_job(job)["reason"] == "RuntimeError: stop here"
+    run_job({**job, "figures": True})
+    assert seen == [False, True]
 
 
 def test_the_bench_worker_row_has_every_field(row: dict) -> None:
