@@ -67,8 +67,9 @@ def _setup_logging(verbose: bool, quiet: bool) -> None:
 def bad_input_types() -> tuple[type[BaseException], ...]:
     """The project's error types that mean *bad input* (exit status 2).
 
-    Imported here, lazily, so that ``import app.cli`` stays light and a Ctrl-C
-    while the heavy libraries load is still caught by :func:`main`.
+    Imported here, lazily (by :func:`main` only once a command raised), so that
+    ``import app.cli`` and a light command stay light, and a Ctrl-C while the
+    heavy libraries load is still caught by :func:`main`.
     """
     from app.config import ConfigError
     from perception.deprojection import InvalidDepthError
@@ -123,15 +124,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         verbose = bool(args.verbose)
         _setup_logging(args.verbose, args.quiet)
-        bad_input = bad_input_types()
         try:
             return int(args.func(args) or 0)
-        except bad_input as err:
-            print(f"cabletouch: error: {_one_line(err)}", file=sys.stderr)
-            return 2
-        except JobFailed as err:
-            print(f"cabletouch: failed: {_one_line(err)}", file=sys.stderr)
-            return 1
+        except Exception as err:  # the error types are imported only when one is raised
+            if isinstance(err, bad_input_types()):
+                print(f"cabletouch: error: {_one_line(err)}", file=sys.stderr)
+                return 2
+            if isinstance(err, JobFailed):
+                print(f"cabletouch: failed: {_one_line(err)}", file=sys.stderr)
+                return 1
+            raise
     except KeyboardInterrupt:
         print("cabletouch: interrupted", file=sys.stderr)
         return 130

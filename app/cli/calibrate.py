@@ -29,11 +29,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
-from app.config import DEFAULT_CONFIG, CellConfig, load_config
 from app.errors import JobFailed, UsageError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the configuration (pydantic) loads when a calibration runs
     from app.cell import Cell
+    from app.config import CellConfig
     from perception.hand_eye import CharucoTarget
 
 
@@ -62,6 +62,8 @@ def write_overlay(
     out: Path, config_path: str | None, calibration: dict[str, Any], comment: str
 ) -> None:
     """An overlay extending ``config_path`` with ``calibration`` only; checked by loading it."""
+    from app.config import load_config
+
     if config_path is None:
         base = "default"
     else:
@@ -124,6 +126,7 @@ def _target(args: argparse.Namespace, cell: Cell) -> CharucoTarget:
 
 
 def _hand_eye(args: argparse.Namespace) -> int:
+    from app.config import load_config
     from app.hand_eye_calibration import CalibrationFailed, calibrate_hand_eye, pose_entry
     from perception.hand_eye import HandEyeError
 
@@ -185,6 +188,7 @@ def _depths(text: str) -> tuple[float, ...]:
 
 
 def _tactile(args: argparse.Namespace) -> int:
+    from app.config import load_config
     from app.hand_eye_calibration import CalibrationFailed
     from app.tactile_calibration import DEPTHS_M, calibrate_tactile
 
@@ -266,6 +270,7 @@ def _finite_length(text: str) -> float:
 
 
 def _pad_mount(args: argparse.Namespace) -> int:
+    from app.config import load_config
     from app.hand_eye_calibration import CalibrationFailed, pose_entry
     from app.pad_mount_calibration import calibrate_pad_mount
 
@@ -312,7 +317,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("calibrate", help="calibrate the cell and write a configuration overlay")
     csub = p.add_subparsers(dest="calibrate_cmd", required=True)
     he = csub.add_parser("hand-eye", help="flange -> camera from views of a ChArUco board")
-    he.add_argument("--config", default=None, help=f"cell YAML (default: {DEFAULT_CONFIG.name})")
+    he.add_argument("--config", default=None, help="cell YAML (default: cell.sim.yaml)")
     he.add_argument(
         "--scene",
         default="calibration_board",
@@ -334,7 +339,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     he.set_defaults(func=_hand_eye)
     ta = csub.add_parser("tactile", help="per-taxel gain and offset from presses on the support")
-    ta.add_argument("--config", default=None, help=f"cell YAML (default: {DEFAULT_CONFIG.name})")
+    ta.add_argument("--config", default=None, help="cell YAML (default: cell.sim.yaml)")
     ta.add_argument(
         "--scene", default="calibration_board", help="simulated scene (default: calibration_board)"
     )
@@ -361,8 +366,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     pm.add_argument(
         "--config",
         default=None,
-        help="cell YAML, calibrated camera and pad (the tactile overlay; default: "
-        f"{DEFAULT_CONFIG.name})",
+        help="cell YAML, calibrated camera and pad (the tactile overlay; default: cell.sim.yaml)",
     )
     pm.add_argument(
         "--scene",

@@ -7,8 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-from app.config import load_config
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("cell", help="check the devices of a cell")
@@ -46,6 +44,7 @@ def _print(res, as_json: bool) -> None:
 def _check(args: argparse.Namespace) -> int:
     from app.cell import build_real_cell, build_sim_cell
     from app.cell_check import CheckResult, run_checks
+    from app.config import load_config
 
     cfg = load_config(args.config)
     if cfg.camera.backend == "sim":

@@ -5,16 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.config import dump_config, load_config
-
 
 def _config_show(args: argparse.Namespace) -> int:
+    from app.config import dump_config, load_config
+
     cfg = load_config(args.config)
     sys.stdout.write(dump_config(cfg))
     return 0
 
 
 def _config_check(args: argparse.Namespace) -> int:
+    from app.config import load_config
+
     cfg = load_config(args.file)
     print(f"{args.file}: ok (cell {cfg.name!r}, mode {cfg.parameters.mode}, digest {cfg.digest()})")
     return 0

@@ -16,8 +16,6 @@ import re
 import sys
 import warnings
 
-from app.config import load_config
-
 _CACHE = re.compile(r"^(past_key_values|present)\.(\d+)\.(decoder|encoder)\.(key|value)$")
 
 
@@ -98,6 +96,7 @@ def check_models(cfg) -> None:
 
 
 def _models_check(args: argparse.Namespace) -> int:
+    from app.config import load_config
     from perception.onnx_session import ModelInterfaceError
     from perception.tokenizer import TokenizerError
 

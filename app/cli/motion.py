@@ -14,15 +14,18 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from app.config import ConfigError, load_config
-from robot.kinematics import SIA5F
+if TYPE_CHECKING:  # the configuration (pydantic), Pinocchio and scipy load with a command
+    from robot.kinematics import SIA5F
 
 
 def _model(config: str | None) -> SIA5F:
+    from app.config import load_config
+    from robot.kinematics import SIA5F
+
     cfg = load_config(config)
     frames = {
         "camera": cfg.calibration.flange_T_camera.matrix(),
@@ -37,6 +40,8 @@ def _error(message: str) -> int:
 
 
 def _fk(args: argparse.Namespace) -> int:
+    from app.config import ConfigError
+
     try:
         k = _model(args.config)
         T = k.fk(np.asarray(args.q, dtype=float), args.frame)
@@ -48,6 +53,10 @@ def _fk(args: argparse.Namespace) -> int:
 
 
 def _ik(args: argparse.Namespace) -> int:
+    from scipy.spatial.transform import Rotation
+
+    from app.config import ConfigError
+
     T = np.eye(4)
     T[:3, :3] = Rotation.from_euler("xyz", args.rpy_deg, degrees=True).as_matrix()
     T[:3, 3] = args.xyz
@@ -65,6 +74,8 @@ def _ik(args: argparse.Namespace) -> int:
 
 
 def _face_down(normal: np.ndarray, yaw: float) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
     z = normal / np.linalg.norm(normal)
     x = np.cross([0.0, 1.0, 0.0], z)
     x /= np.linalg.norm(x)
@@ -82,6 +93,9 @@ def _reachable(k: SIA5F, p: np.ndarray, normal: np.ndarray, height: float) -> bo
 
 
 def _reach(args: argparse.Namespace) -> int:
+    from scipy.spatial.transform import Rotation
+
+    from app.config import ConfigError
     from robot.sim.scene import load_scene
     from robot.sim.world import World
 

@@ -42,7 +42,6 @@ import sys
 import warnings
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from app.errors import UsageError
@@ -68,6 +67,8 @@ def _exists(option: str, path: str) -> None:
 
 
 def read_rgb(path: str) -> np.ndarray:
+    import cv2  # with the command: OpenCV is a heavy import
+
     _exists("--rgb", path)
     img = cv2.imread(path, cv2.IMREAD_COLOR)
     if img is None:
@@ -80,6 +81,8 @@ MAX_MASK_FRACTION = 0.5  # cables are thin: a mask whiter than this is not a cab
 
 def read_mask(path: str) -> np.ndarray:
     """A white-on-black cable mask (uint8 grey, > 127 = cable), at most half of it cable."""
+    import cv2  # with the command: OpenCV is a heavy import
+
     _exists("--mask", path)
     img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
     if img is None:
@@ -103,6 +106,8 @@ def read_depth(path: str) -> np.ndarray:
     [0, :data:`MAX_DEPTH_M`] m: an integer array (millimetres), a bool or a
     complex one is refused, naming the dtype.
     """
+    import cv2  # with the command: OpenCV is a heavy import
+
     _exists("--depth", path)
     if path.endswith(".npy"):
         try:

@@ -10,10 +10,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from app.record.report import write_report
-
 
 def _report(args: argparse.Namespace) -> int:
+    from app.record.report import write_report  # matplotlib: only when a report is drawn
+
     run = Path(args.run)
     if not (run / "manifest.json").is_file():
         print(

@@ -6,14 +6,15 @@ import argparse
 import sys
 from collections.abc import Callable
 from pathlib import Path
-
-from rich.console import Console
-from rich.live import Live
-from rich.table import Table
-from rich.text import Text
+from typing import TYPE_CHECKING
 
 from app.cli.view import add_server_options, check_server_options
-from app.runner import Progress, RunOptions, run_reconstruction
+
+if TYPE_CHECKING:  # the runner (and the whole cell) is imported when a run starts
+    from rich.table import Table
+    from rich.text import Text
+
+    from app.runner import Progress, RunOptions
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,7 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def _progress_view(pr: Progress, show_tree: bool):
+def _progress_view(pr: Progress, show_tree: bool) -> Text:
+    from rich.text import Text
+
     line = Text.assemble(
         ("tick ", "dim"),
         f"{pr.tick:6d}  ",
@@ -93,6 +96,8 @@ def _progress_view(pr: Progress, show_tree: bool):
 
 
 def summary_table(result: dict, record_dir: Path) -> Table:
+    from rich.table import Table
+
     t = Table(title=f"cabletouch run — {result.get('scene')} ({result.get('mode')} mode)")
     t.add_column("figure")
     t.add_column("value", justify="right")
@@ -132,6 +137,8 @@ def _run(args: argparse.Namespace) -> int:
         except RerunUnavailable as err:
             print(f"cabletouch: error: {err}", file=sys.stderr)
             return 2
+    from app.runner import RunOptions
+
     opts = RunOptions(
         scene=args.scene,
         mode=args.mode,
@@ -180,6 +187,12 @@ def _run_served(args: argparse.Namespace, opts: RunOptions) -> int:
 def _run_watched(
     args: argparse.Namespace, opts: RunOptions, on_first_tick: Callable[[], None] | None = None
 ) -> int:
+    from rich.console import Console
+    from rich.live import Live
+    from rich.text import Text
+
+    from app.runner import run_reconstruction
+
     started = [on_first_tick is None]
 
     def first_tick() -> None:

@@ -19,17 +19,14 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
 import numpy as np
 
 from app.errors import UsageError
-from app.record.store import strict, write_atomic
-from robot.sim.ground_truth import compute_ground_truth
-from robot.sim.random_scene import generate as random_scene
-from robot.sim.renderer import Render, Renderer
-from robot.sim.scene import SceneError, list_scenes, load_scene, scene_to_yaml
-from robot.sim.world import World
+
+if TYPE_CHECKING:  # the renderer (open3d) is imported by the commands that render
+    from robot.sim.renderer import Render, Renderer
 
 CLASS_COLOURS = np.array([[60, 60, 60], [196, 178, 150], [230, 40, 40], [60, 120, 220]], np.uint8)
 
@@ -40,6 +37,8 @@ def _fail(message: str, status: int) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
+    from robot.sim.scene import list_scenes, load_scene
+
     for name in list_scenes():
         print(f"{name:14s} {load_scene(name).description}")
     return 0
@@ -50,6 +49,8 @@ def depth_preview(depth_m: np.ndarray) -> np.ndarray:
     valid = depth_m > 0
     if not valid.any():
         return np.zeros((*depth_m.shape, 3), np.uint8)
+    import cv2
+
     lo, hi = np.percentile(depth_m[valid], [1, 99])
     scaled = np.clip((depth_m - lo) / max(hi - lo, 1e-6), 0, 1)
     img = cv2.applyColorMap((255 * (1 - scaled)).astype(np.uint8), cv2.COLORMAP_TURBO)
@@ -65,6 +66,8 @@ def classes_preview(classes: np.ndarray) -> np.ndarray:
 def _small(bgr: np.ndarray, width: int | None, nearest: bool) -> np.ndarray:
     if not width or width >= bgr.shape[1]:
         return bgr
+    import cv2
+
     size = (width, round(bgr.shape[0] * width / bgr.shape[1]))
     return cv2.resize(bgr, size, interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
 
@@ -103,6 +106,11 @@ def write_render(
 def _write_render_files(
     out: Render, renderer: Renderer, out_dir: Path, preview: bool, preview_width: int | None
 ) -> None:
+    import cv2
+
+    from app.record.store import strict
+    from robot.sim.ground_truth import compute_ground_truth
+
     depth_mm = np.clip(np.rint(np.nan_to_num(out.depth_m) * 1000.0), 0, 65535).astype(np.uint16)
     for name, img in (
         ("rgb.png", out.rgb[..., ::-1]),
@@ -138,6 +146,10 @@ def _write_render_files(
 
 
 def _render(args: argparse.Namespace) -> int:
+    from robot.sim.renderer import Renderer
+    from robot.sim.scene import SceneError, load_scene
+    from robot.sim.world import World
+
     try:
         scene = load_scene(args.scene)
         world = World.from_scene(scene)
@@ -156,6 +168,10 @@ def _render(args: argparse.Namespace) -> int:
 def _random(args: argparse.Namespace) -> int:
     if args.seed < 0:
         return _fail(f"--seed must be >= 0, got {args.seed}", 2)
+    from app.record.store import write_atomic
+    from robot.sim.random_scene import generate as random_scene
+    from robot.sim.scene import scene_to_yaml
+
     scene = random_scene(args.seed)
     try:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

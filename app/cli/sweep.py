@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 from app.sweep.engines import ENGINES, EngineError, make_engine
-from app.sweep.spec import SpecError, load_spec
 
 
 def _err(msg: str) -> int:
@@ -46,6 +45,8 @@ def _sweep(args: argparse.Namespace, worker=None) -> int:
 
     if args.spec == "report":
         return _report(args)
+    from app.sweep.spec import SpecError, load_spec  # pydantic and the configuration
+
     if args.dir:
         return _err(f"unexpected argument {args.dir!r} (the folder is --out DIR)")
     if args.resume and not args.out:

@@ -19,8 +19,6 @@ from pathlib import Path
 
 from app.errors import RecordError
 from app.record.store import read_jsonl
-from behaviours.backends import Backends
-from trees.builder import TreeXMLError, build_tree
 from trees.display import FORMATS, render, replay_frames
 
 
@@ -32,6 +30,9 @@ def _error(msg: str, code: int) -> int:
 def render_command(args: argparse.Namespace) -> int:
     if args.format in ("svg", "png") and not args.out:
         return _error(f"--format {args.format} needs --out FILE", 2)
+    from behaviours.backends import Backends  # every leaf and backend of the project
+    from trees.builder import TreeXMLError, build_tree
+
     try:
         tree = build_tree(args.tree, Backends.offline())
     except FileNotFoundError as e:

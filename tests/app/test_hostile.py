@@ -363,12 +363,13 @@ def test_perceive_out_is_strict_json_written_whole(images, capsys):
 
 # -- partial output --------------------------------------------------------------
 def test_a_render_that_fails_half_way_leaves_nothing(tmp_path, monkeypatch, capsys):
-    import app.cli.scene as cli_scene
+    import robot.sim.ground_truth
 
     def broken(*a, **k):
         raise RuntimeError("ground truth failed")
 
-    monkeypatch.setattr(cli_scene, "compute_ground_truth", broken)
+    # scene render imports it when it renders
+    monkeypatch.setattr(robot.sim.ground_truth, "compute_ground_truth", broken)
     out = tmp_path / "render"
     assert main(["scene", "render", "cs1_clear", "--out", str(out)]) == 1
     assert "ground truth failed" in _one_line_error(capsys.readouterr().err)
