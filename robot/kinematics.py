@@ -11,7 +11,7 @@ Frames: ``world`` is ``base_link``. :meth:`SIA5F.jacobian` is expressed in
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -131,6 +131,14 @@ class SIA5F:
         q = self.check_q(q)
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[fid].homogeneous.copy()
+
+    def fk_frames(self, q: np.ndarray, frames: Sequence[str]) -> list[np.ndarray]:
+        """``world_T_frame`` of each of ``frames`` at ``q``, from one kinematics pass
+        (the very matrices :meth:`fk` gives one by one)."""
+        fids = [self._frame_id_or_raise(f) for f in frames]
+        q = self.check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return [self.data.oMf[fid].homogeneous.copy() for fid in fids]
 
     def jacobian(self, q: np.ndarray, frame: str = "tool0", local: bool = False) -> np.ndarray:
         """6 x 7 frame Jacobian [v; ω]: LOCAL_WORLD_ALIGNED, or LOCAL if ``local``."""

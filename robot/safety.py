@@ -130,6 +130,8 @@ class SafetyEnvelope:
         k = self._model()
         q = k.check_q(q)
         at = "" if t is None else f" at t = {t:.3f} s"
+        frames = self.checked_frames
+        poses = k.fk_frames(q, (*frames, self.depth_frame))  # one kinematics pass for all
         lo, hi = self.joint_lower + self.joint_margin, self.joint_upper - self.joint_margin
         bad = np.flatnonzero((q < lo) | (q > hi))
         if len(bad):
@@ -140,8 +142,8 @@ class SafetyEnvelope:
                 f"[{np.degrees(lo[j]):.2f}°, {np.degrees(hi[j]):.2f}°] "
                 f"(limits less a {np.degrees(self.joint_margin):.1f}° margin){at}",
             )
-        for frame in self.checked_frames:
-            p = k.fk(q, frame)[:3, 3]
+        for frame, pose in zip(frames, poses, strict=False):
+            p = pose[:3, 3]
             tol = self.tolerance_m
             out = np.flatnonzero((p < self.workspace_min - tol) | (p > self.workspace_max + tol))
             if len(out):
@@ -153,7 +155,7 @@ class SafetyEnvelope:
                     f"[{self.workspace_min[a]:.3f}, {self.workspace_max[a]:.3f}] m{at}",
                 )
         if self.plane_point is not None and self.plane_normal is not None:
-            p = k.fk(q, self.depth_frame)[:3, 3]
+            p = poses[-1][:3, 3]
             height = float(self.plane_normal @ (p - self.plane_point))
             if height < -self.max_depth_below_plane - self.tolerance_m:
                 raise SafetyError(

@@ -428,16 +428,21 @@ class TrajectoryPlanner:
                 f"IK failed along the line of {line.frame!r} at σ = {S[failed, 0]:.3f} "
                 f"({off * 1e3:.2f} mm off: joint limit or singularity)"
             )
-        # deviation of the executed frame from the line, checked on the joint samples
-        for i in range(0, len(Q), max(1, len(Q) // 50)):
-            A = k.fk(Q[i], line.frame)
-            dp = float(np.linalg.norm(A[:3, 3] - poses[i][:3, 3]))
-            dr = float(Rotation.from_matrix(A[:3, :3].T @ poses[i][:3, :3]).magnitude())
-            if dp > lim.max_line_deviation_m or dr > lim.max_line_rotation_deviation_rad:
-                raise TrajectoryError(
-                    f"line of {line.frame!r} deviates {dp * 1e3:.2f} mm / {np.degrees(dr):.2f}° "
-                    f"at σ = {S[i, 0]:.3f}"
-                )
+        # deviation of the executed frame from the line, checked on about 50 joint samples
+        checked = np.arange(0, len(Q), max(1, len(Q) // 50))
+        A = np.stack([k.fk(Q[i], line.frame) for i in checked])
+        want = poses[checked]
+        dp = np.linalg.norm(A[:, :3, 3] - want[:, :3, 3], axis=1)
+        dr = Rotation.from_matrix(np.swapaxes(A[:, :3, :3], 1, 2) @ want[:, :3, :3]).magnitude()
+        off = np.flatnonzero(
+            (dp > lim.max_line_deviation_m) | (dr > lim.max_line_rotation_deviation_rad)
+        )
+        if len(off):
+            j = int(off[0])
+            raise TrajectoryError(
+                f"line of {line.frame!r} deviates {dp[j] * 1e3:.2f} mm / "
+                f"{np.degrees(dr[j]):.2f}° at σ = {S[checked[j], 0]:.3f}"
+            )
         V = _finite_differences(Q, times)
         Acc = _finite_differences(V, times)
         V[0] = 0.0 if abs(S[0, 1]) < 1e-12 else V[0]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
@@ -104,6 +105,7 @@ class TickLog:
         self.clock = clock
         self.snapshot = py_trees.visitors.SnapshotVisitor()
         self._last: dict[str, tuple[str, str]] = {}
+        self._id_names: dict[uuid.UUID, str] = {}  # str(node.id), computed once per node
         self.lines = 0
 
     def attach(self, tree: py_trees.trees.BehaviourTree) -> TickLog:
@@ -143,10 +145,16 @@ class TickLog:
                     writes[item.key] = summarise(item.current_value)
             stream.clear()
         changed = []
+        visited = self.snapshot.visited
+        names = self._id_names
         for node in tree.root.iterate():
-            key = str(node.id)
+            if node.id not in visited:
+                continue
+            key = names.get(node.id)
+            if key is None:
+                key = names[node.id] = str(node.id)
             now = (node.status.value, node.feedback_message or "")
-            if node.id in self.snapshot.visited and self._last.get(key) != now:
+            if self._last.get(key) != now:
                 changed.append({"id": key, "name": node.name, "status": now[0], "feedback": now[1]})
                 self._last[key] = now
         if not changed and not writes:
@@ -156,7 +164,7 @@ class TickLog:
                 "kind": "tick",
                 "tick": tree.count,
                 "t": None if self.clock is None else self.clock.now(),
-                "visited": [str(i) for i in self.snapshot.visited],
+                "visited": [names.get(i) or str(i) for i in visited],
                 "changed": changed,
                 "writes": writes,
             }

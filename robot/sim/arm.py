@@ -7,6 +7,7 @@ configuration's default calibration carries the same numbers.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Mapping
 
 import numpy as np
@@ -107,6 +108,7 @@ class SimArm(Device):
         self._connected = False
         self.executed: list[JointTrajectory] = []  # every trajectory accepted, for tests/records
         self._true_poses: dict[str, tuple[bytes, np.ndarray]] = {}  # name -> (joints, pose)
+        self._times: tuple[object, list[float]] = (None, [])  # _step's trajectory times
 
     # -- Arm protocol ------------------------------------------------------------------------
     @property
@@ -233,9 +235,12 @@ class SimArm(Device):
             self._active = None
             self._pending = None
             return
-        i = int(np.searchsorted(times, elapsed, side="right") - 1)
-        i = min(max(i, 0), len(times) - 2)
-        w = (elapsed - times[i]) / max(times[i + 1] - times[i], 1e-12)
+        if self._times[0] is not times:  # the sample times as floats, once per trajectory
+            self._times = (times, np.asarray(times, dtype=float).tolist())
+        listed = self._times[1]
+        i = bisect.bisect_right(listed, elapsed) - 1  # np.searchsorted(side="right") - 1
+        i = min(max(i, 0), len(listed) - 2)
+        w = (elapsed - listed[i]) / max(listed[i + 1] - listed[i], 1e-12)
         P, V = traj.positions, traj.velocities
         self._q = (1 - w) * P[i] + w * P[i + 1]
         self._v = (1 - w) * V[i] + w * V[i + 1]

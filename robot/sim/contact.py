@@ -28,6 +28,7 @@ maps bias-free volts to metres with ``deformation = -volts * scale_m_per_v``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -152,7 +153,8 @@ class VoltageModel:
         if rng is not None and self.noise_v > 0:
             v = v + self.noise_v * rng.standard_normal(v.shape)
         levels = 2**ADC_BITS
-        counts = np.clip(np.rint(v / ADC_V_REF * levels), 0, levels - 1)
+        # np.clip(x, 0, levels - 1) to the bit (signed zeros and NaN too), without its overhead
+        counts = np.minimum(np.maximum(0.0, np.rint(v / ADC_V_REF * levels)), levels - 1.0)
         return counts * (ADC_V_REF / levels)
 
 
@@ -197,6 +199,10 @@ class ContactModel:
         self._plane_p = plane_T[:3, 3].copy()
         self._plane_R = plane_T[:3, :3].copy()
         self._plane_half = self.world.plane_size / 2
+        # the highest point of any touchable sphere above the plane (its top face)
+        self._top_above_plane = float(np.max((centers - self._plane_p) @ self._plane_n + radii))
+        self._plane_n_list = self._plane_n.tolist()
+        self._plane_p_list = self._plane_p.tolist()
         self._boxes = [
             _Box(
                 np.linalg.inv(o.world_T_box),
@@ -214,7 +220,8 @@ class ContactModel:
         Two shortcuts give the very numbers of the full computation at a fraction
         of its cost: the map of the last pose is kept (a pad at rest is sampled
         at 1 kHz), and a pad whose face provably lies in front of every surface
-        near it (:meth:`_clear_of_surfaces`) reads exactly zero.
+        near it (``_clear_of_plane``, ``_high_above_spheres``, ``_clear_of_spheres``)
+        reads exactly zero.
         """
         T = np.asarray(world_T_pad, dtype=float)
         if T.shape != (4, 4):
@@ -224,49 +231,75 @@ class ContactModel:
         if key == last_key:
             return last_map.copy()
         R, t = T[:3, :3], T[:3, 3]
-        idx = self._tree.query_ball_point(t, self._query_radius)
         boxes = [
             box
             for box in self._boxes
             if np.linalg.norm(box.center - t) < box.reach + self._half_diag + 0.01
         ]
-        if not boxes and self._clear_of_surfaces(R, t, idx):
-            out = np.zeros((self.pad.rows, self.pad.cols))
+        clear = False
+        if not boxes:
+            rows = T.tolist()  # plain floats: the proofs are a few products of 3-vectors
+            x, y, z, o = ([rows[i][j] for i in range(3)] for j in range(4))
+            clear = self._clear_of_plane(x, y, z, o)
+        if clear and self._high_above_spheres(z, o):
+            out = np.zeros((self.pad.rows, self.pad.cols))  # no neighbour search needed
         else:
-            a = R[:, 2]
-            points = t + self._samples @ R[:, :2].T  # (M, 3) world
-            height = self._plane_height(points, a)
-            if idx:
-                height = np.maximum(height, self._sphere_height(np.asarray(idx), R, t))
-            for box in boxes:
-                height = np.maximum(height, self._box_height(box, points, a))
-            indentation = np.clip(height, 0.0, self.pad.elastomer_thickness)
-            out = (self._weights @ indentation).reshape(self.pad.rows, self.pad.cols)
+            idx = self._tree.query_ball_point(t, self._query_radius)
+            if clear and self._clear_of_spheres(R, t, idx):
+                out = np.zeros((self.pad.rows, self.pad.cols))
+            else:
+                a = R[:, 2]
+                points = t + self._samples @ R[:, :2].T  # (M, 3) world
+                height = self._plane_height(points, a)
+                if idx:
+                    height = np.maximum(height, self._sphere_height(np.asarray(idx), R, t))
+                for box in boxes:
+                    height = np.maximum(height, self._box_height(box, points, a))
+                indentation = np.minimum(np.maximum(0.0, height), self.pad.elastomer_thickness)
+                out = (self._weights @ indentation).reshape(self.pad.rows, self.pad.cols)
         self._last = (key, out)
         return out.copy()
 
-    def _clear_of_surfaces(self, R: np.ndarray, t: np.ndarray, idx: list[int]) -> bool:
-        """True when no sample of the face can be indented by the plane or the spheres ``idx``.
+    # --- proofs that the map is zero (upper bounds of the heights computed below) -------
+    # Each bound holding below -1 nm (far beyond rounding) means every height the full
+    # computation would find is negative, so the clipped indentation and the map are
+    # exactly zero; a bound that does not hold only means the full computation runs.
+    def _clear_of_plane(
+        self, x: list[float], y: list[float], a: list[float], t: list[float]
+    ) -> bool:
+        """No face sample reaches the plane (pad axes ``x, y, a``, origin ``t``): a sample
+        ``t + x u + y v`` sees it at ``((p - t)·n - u x·n - v y·n) / (n·a)
+        <= ((p - t)·n + |(u, v)|max |(x·n, y·n)|) / (n·a)`` (:meth:`_plane_height`; a pad
+        not facing the plane sees none of it)."""
+        n, p = self._plane_n_list, self._plane_p_list
+        n_dot_a = n[0] * a[0] + n[1] * a[1] + n[2] * a[2]
+        if n_dot_a < 1e-3:
+            return True
+        xn = n[0] * x[0] + n[1] * x[1] + n[2] * x[2]
+        yn = n[0] * y[0] + n[1] * y[1] + n[2] * y[2]
+        p_t = (p[0] - t[0]) * n[0] + (p[1] - t[1]) * n[1] + (p[2] - t[2]) * n[2]
+        return (p_t + self._sample_reach * math.hypot(xn, yn)) / n_dot_a <= -_CLEAR_M
 
-        Upper bounds of the heights :meth:`_plane_height` and :meth:`_sphere_height`
-        would compute: a sample ``x = t + R[:, :2] xy`` sees the plane at
-        ``((p - t)·n - xy·(R[:, :2]ᵀ n)) / (n·a) <= ((p - t)·n + |xy|max |R[:, :2]ᵀ n|) / (n·a)``,
-        and a sphere at ``z + sqrt(r² - dx² - dy²) <= z + r`` in the pad frame.
-        Both below -1 nm (far beyond rounding) means every height is negative, so
-        the clipped indentation and the map are exactly zero.
+    def _high_above_spheres(self, a: list[float], t: list[float]) -> bool:
+        """No sphere the neighbour search could return reaches the face, without the search.
+
+        A sphere at ``c`` (radius ``r``) found within ``ρ`` of ``t`` sees the face at
+        most at ``(c - t)·a + r <= (c - p)·n + r - (t - p)·n + ρ |a - n|`` (``a = n + (a - n)``),
+        and ``(c - p)·n + r`` is at most the highest sphere top above the plane.
         """
-        a = R[:, 2]
-        n_dot_a = float(self._plane_n @ a)
-        if n_dot_a >= 1e-3:
-            reach = self._sample_reach * float(np.linalg.norm(R[:, :2].T @ self._plane_n))
-            if (float((self._plane_p - t) @ self._plane_n) + reach) / n_dot_a > -_CLEAR_M:
-                return False
-        if idx:
-            ii = np.asarray(idx)
-            z = (self._centers[ii] - t) @ a
-            if float(np.max(z + self._radii[ii])) > -_CLEAR_M:
-                return False
-        return True
+        n, p = self._plane_n_list, self._plane_p_list
+        above = (t[0] - p[0]) * n[0] + (t[1] - p[1]) * n[1] + (t[2] - p[2]) * n[2]
+        tilt = self._query_radius * math.hypot(a[0] - n[0], a[1] - n[1], a[2] - n[2])
+        return self._top_above_plane - above + tilt <= -_CLEAR_M
+
+    def _clear_of_spheres(self, R: np.ndarray, t: np.ndarray, idx: list[int]) -> bool:
+        """No sphere of ``idx`` reaches the face: in the pad frame a sphere sees it at
+        ``z + sqrt(r² - dx² - dy²) <= z + r`` (:meth:`_sphere_height`)."""
+        if not idx:
+            return True
+        ii = np.asarray(idx)
+        z = (self._centers[ii] - t) @ R[:, 2]
+        return float(np.max(z + self._radii[ii])) <= -_CLEAR_M
 
     def volts(
         self, deformation_m: np.ndarray, rng: np.random.Generator | None = None

@@ -83,3 +83,23 @@ def test_run_rerun_without_the_viz_extra_exits_2(tmp_path, capsys):
     assert main(["run", "--rerun", str(tmp_path / "x.rrd"), "--out", str(tmp_path / "r")]) == 2
     assert "viz" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_run_draws_figures_unless_told_not_to():
+    from app.cli import build_parser
+
+    assert build_parser().parse_args(["run"]).figures is True
+    assert build_parser().parse_args(["run", "--no-figures"]).figures is False
+
+
+def test_help_and_the_parsers_import_no_heavy_library():
+    """`cabletouch --help` (and every parser) stays light: the cell, the configuration,
+    the renderer and the plotting libraries load with the command that uses them."""
+    code = (
+        "import sys; from app.cli import build_parser; build_parser(); "
+        "heavy = ('open3d', 'matplotlib', 'pinocchio', 'pydantic', 'cv2', 'ruckig',"
+        " 'app.runner', 'app.config', 'behaviours', 'perception', 'scipy', 'hdbscan');"
+        "print(sorted(m for m in heavy if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -26,7 +26,7 @@ def runs(tmp_path_factory):
         if (scene, mode) not in cache:
             out = tmp_path_factory.mktemp(f"{scene}-{mode}")
             cache[scene, mode] = run_reconstruction(
-                RunOptions(scene=scene, mode=mode, out_dir=out / "run")
+                RunOptions(scene=scene, mode=mode, out_dir=out / "run", figures=False)
             )
         return cache[scene, mode]
 
@@ -117,7 +117,9 @@ def test_a_composed_task_runs_the_reconstruction_then_hovers_along_each_cable(tm
         cell.arm.execute = timed_execute
 
     outcome = run_reconstruction(
-        RunOptions(scene="cs2_clear", tree="inspect_and_trace", out_dir=tmp_path / "run"),
+        RunOptions(
+            scene="cs2_clear", tree="inspect_and_trace", out_dir=tmp_path / "run", figures=False
+        ),
         cell_hook=hook,
     )
     assert outcome.ok, outcome.reason

@@ -81,7 +81,7 @@ def test_sensor_stall_abandons_the_endpoint_and_the_run_goes_on(tmp_path):
         holder["sensor"] = s
 
     outcome = run_reconstruction(
-        RunOptions(scene="cs2_clear", out_dir=tmp_path / "run"), cell_hook=hook
+        RunOptions(scene="cs2_clear", out_dir=tmp_path / "run", figures=False), cell_hook=hook
     )
     assert outcome.ok, outcome.reason  # the run continues and completes
     assert holder["sensor"].stalled_reads > 0
@@ -125,7 +125,7 @@ def test_unreachable_exploration_points_are_skipped_with_a_reason(tmp_path):
             setattr(mc, name, wrapped)
 
     outcome = run_reconstruction(
-        RunOptions(scene="cs2_clear", out_dir=tmp_path / "run"), cell_hook=hook
+        RunOptions(scene="cs2_clear", out_dir=tmp_path / "run", figures=False), cell_hook=hook
     )
     assert outcome.ok, outcome.reason
     skipped = _events(outcome, "skip_point")
@@ -196,7 +196,8 @@ def test_paper_descents_stop_on_pad_overload_with_a_named_fault(tmp_path):
         cell.tactile.latest = latest
 
     outcome = run_reconstruction(
-        RunOptions(scene="cs1_clear", mode="paper", out_dir=tmp_path / "run"), cell_hook=hook
+        RunOptions(scene="cs1_clear", mode="paper", out_dir=tmp_path / "run", figures=False),
+        cell_hook=hook,
     )
     assert outcome.ok, outcome.reason
     faults = [e for e in _events(outcome, "failure") if "max_pad_deformation" in e["reason"]]

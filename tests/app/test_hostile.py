@@ -160,7 +160,8 @@ def test_non_finite_scene_numbers_exit_2_at_once(tmp_path, capsys, edit, fragmen
 # -- bogus success ------------------------------------------------------------
 def test_a_run_that_reconstructs_nothing_fails_with_the_reason(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", "--scene", str(DATA / "short_cable.yaml"), "--out", str(out)]) == 1
+    args = ["run", "--scene", str(DATA / "short_cable.yaml"), "--out", str(out), "--no-figures"]
+    assert main(args) == 1
     err = capsys.readouterr().err
     assert "no cable was reconstructed" in err and "Traceback" not in err
     rec = load_record(out)

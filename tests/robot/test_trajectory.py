@@ -214,3 +214,14 @@ def test_sampling_all_times_at_once_is_bit_identical_to_ruckigs_at_time(dofs) ->
         want = np.array([traj.at_time(float(t)) for t in times])
         assert sample_states(traj, times).tobytes() == want.tobytes()
     assert brakes > 0
+
+
+def test_a_line_that_deviates_more_than_allowed_is_refused_naming_where() -> None:
+    """The executed frame is checked against the line (tracking converges to 1e-9 m; a
+    limit below that must be reported, with the deviation and the path parameter)."""
+    k = SIA5F(tool_frames=NOMINAL_TOOL_FRAMES)
+    planner = TrajectoryPlanner(k, MotionLimits(max_line_deviation_m=1e-15))
+    goal = k.fk(NOMINAL_Q_HOME, "pad")
+    goal[:3, 3] += [0.0, 0.0, -0.02]
+    with pytest.raises(TrajectoryError, match=r"deviates .* mm / .*° at σ = "):
+        planner.line(NOMINAL_Q_HOME, goal, "pad")

@@ -146,7 +146,8 @@ def test_shortcuts_give_the_very_numbers_of_the_full_computation(cs2_world, monk
 
     Poses descend onto a cable and onto the bare plane in 0.1 mm steps from 3 mm
     above to 2 mm into it (so both sides of first contact), tilted up to 20 degrees,
-    each asked for twice (the second answer is the kept map).
+    each asked for twice (the second answer is the kept map); then from 30 mm above
+    (where no neighbour search is needed) down to the cable.
     """
     rng = np.random.default_rng(5)
     poses = []
@@ -160,14 +161,15 @@ def test_shortcuts_give_the_very_numbers_of_the_full_computation(cs2_world, monk
         ax = ax / max(np.linalg.norm(ax), 1e-12)
         K = np.array([[0, -ax[2], ax[1]], [ax[2], 0, -ax[0]], [-ax[1], ax[0], 0]])
         base[:3, :3] = (np.eye(3) + s * K + (1 - c) * K @ K) @ base[:3, :3]
-        for depth in np.arange(-0.003, 0.002, 0.0001):
+        for depth in (*np.arange(-0.003, 0.002, 0.0001), *np.arange(-0.03, -0.003, 0.002)):
             T = base.copy()
             T[:3, 3] -= depth * cs2_world.plane_normal
             poses.append(T)
     fast = ContactModel(cs2_world)
     got = [(fast.deformation(T), fast.deformation(T)) for T in poses]
     full = ContactModel(cs2_world)
-    monkeypatch.setattr(full, "_clear_of_surfaces", lambda *a: False)
+    for proof in ("_clear_of_plane", "_high_above_spheres", "_clear_of_spheres"):
+        monkeypatch.setattr(full, proof, lambda *a: False)
     zeros = touched = 0
     for T, (first, again) in zip(poses, got, strict=True):
         full._last = (None, np.zeros(0))  # no kept map
