@@ -11,7 +11,7 @@ Frames: ``world`` is ``base_link``. :meth:`SIA5F.jacobian` is expressed in
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -68,6 +68,7 @@ class SIA5F:
         if not path.is_file():
             raise FileNotFoundError(f"SIA5F URDF not found: {path}")
         self.model: pin.Model = pin.buildModelFromUrdf(str(path))
+        self._frame_ids: dict[str, int] = {}  # frames are only ever appended: ids stay
         if self.model.nq != N_JOINTS:
             raise ValueError(f"URDF {path} has {self.model.nq} joints, the SIA5F has {N_JOINTS}")
         flange_id = self._frame_id_or_raise("flange")
@@ -101,10 +102,14 @@ class SIA5F:
         return self._ik.q_rest.copy()
 
     def _frame_id_or_raise(self, frame: str) -> int:
+        fid = self._frame_ids.get(frame)
+        if fid is not None:
+            return fid
         if not self.model.existFrame(frame):
             known = ", ".join(f.name for f in self.model.frames if f.name != "universe")
             raise ValueError(f"unknown frame {frame!r}; known frames: {known}")
-        return self.model.getFrameId(frame)
+        fid = self._frame_ids[frame] = self.model.getFrameId(frame)
+        return fid
 
     def check_q(self, q: np.ndarray, what: str = "q") -> np.ndarray:
         """``q`` as a float array of shape (7,), or ValueError naming the problem."""
@@ -126,6 +131,14 @@ class SIA5F:
         q = self.check_q(q)
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[fid].homogeneous.copy()
+
+    def fk_frames(self, q: np.ndarray, frames: Sequence[str]) -> list[np.ndarray]:
+        """``world_T_frame`` of each of ``frames`` at ``q``, from one kinematics pass
+        (the very matrices :meth:`fk` gives one by one)."""
+        fids = [self._frame_id_or_raise(f) for f in frames]
+        q = self.check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return [self.data.oMf[fid].homogeneous.copy() for fid in fids]
 
     def jacobian(self, q: np.ndarray, frame: str = "tool0", local: bool = False) -> np.ndarray:
         """6 x 7 frame Jacobian [v; ω]: LOCAL_WORLD_ALIGNED, or LOCAL if ``local``."""

@@ -160,7 +160,8 @@ def test_non_finite_scene_numbers_exit_2_at_once(tmp_path, capsys, edit, fragmen
 # -- bogus success ------------------------------------------------------------
 def test_a_run_that_reconstructs_nothing_fails_with_the_reason(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", "--scene", str(DATA / "short_cable.yaml"), "--out", str(out)]) == 1
+    args = ["run", "--scene", str(DATA / "short_cable.yaml"), "--out", str(out), "--no-figures"]
+    assert main(args) == 1
     err = capsys.readouterr().err
     assert "no cable was reconstructed" in err and "Traceback" not in err
     rec = load_record(out)
@@ -363,12 +364,13 @@ def test_perceive_out_is_strict_json_written_whole(images, capsys):
 
 # -- partial output --------------------------------------------------------------
 def test_a_render_that_fails_half_way_leaves_nothing(tmp_path, monkeypatch, capsys):
-    import app.cli.scene as cli_scene
+    import robot.sim.ground_truth
 
     def broken(*a, **k):
         raise RuntimeError("ground truth failed")
 
-    monkeypatch.setattr(cli_scene, "compute_ground_truth", broken)
+    # scene render imports it when it renders
+    monkeypatch.setattr(robot.sim.ground_truth, "compute_ground_truth", broken)
     out = tmp_path / "render"
     assert main(["scene", "render", "cs1_clear", "--out", str(out)]) == 1
     assert "ground truth failed" in _one_line_error(capsys.readouterr().err)
