@@ -423,10 +423,10 @@ class TrajectoryPlanner:
         lim = self.limits
         Q, failed = k.track(poses, line.frame, q0, _TRACKING_TOL)
         if failed is not None:
-            off = float(np.linalg.norm(k.fk(Q[failed], line.frame)[:3, 3] - poses[failed][:3, 3]))
+            miss = float(np.linalg.norm(k.fk(Q[failed], line.frame)[:3, 3] - poses[failed][:3, 3]))
             raise TrajectoryError(
                 f"IK failed along the line of {line.frame!r} at σ = {S[failed, 0]:.3f} "
-                f"({off * 1e3:.2f} mm off: joint limit or singularity)"
+                f"({miss * 1e3:.2f} mm off: joint limit or singularity)"
             )
         # deviation of the executed frame from the line, checked on about 50 joint samples
         checked = np.arange(0, len(Q), max(1, len(Q) // 50))
