@@ -188,12 +188,18 @@ class CheckStop(StateLeaf):
     The policy says which endpoints count (``paper``: every one but the start,
     reached ones too; ``default``'s ``directed_stop``: only those the walk
     arrives into, not one it passes across at a crossing) and whether the walk
-    has joined the seen cable (``join_stop``). Always SUCCESS.
+    has joined the seen cable (``join_stop``). A step that added no point (a
+    registration probe before the walk) tests nothing: the endpoint itself is not a
+    felt point, and a gap shorter than d_min would otherwise close untouched.
+    Always SUCCESS.
     """
 
     def step(self) -> Status:
         st, policy = self.state, self.policy
         task, cable = st.task, st.task.cable
+        if not st.added:  # a registration probe: the walk has not left its endpoint yet
+            self.feedback_message = "go on"
+            return Status.SUCCESS
         k = geo.within(
             st.last_point, cable.endpoints, self.params.d_min, exclude=policy.stop_exclusions(st)
         )

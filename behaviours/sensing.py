@@ -106,16 +106,18 @@ class ClassifyContact(StateLeaf):
     obstacle's edge is ``plane``, as high as two cables a ``crossing``; events
     ``obstacle`` / ``crossing``); a cable contact's felt point into ``new_points``.
 
-    Records the touch (``touches.jsonl`` schema). Always SUCCESS.
+    Records the touch (``touches.jsonl`` schema) and counts it in ``cable.touches``,
+    a descent that ended without contact (``none``) too: the tree's count and the
+    record's agree. Always SUCCESS.
     """
 
     def step(self) -> Status:
         st, task = self.state, self.state.task
+        task.cable.touches += 1  # every descent is a touch (one line of touches.jsonl)
         if not st.touched or st.tactile_map is None:
             st.decision, st.indicator = Decision.NONE, 0.0
         else:
             st.indicator = tactile.indicator(st.tactile_map)
-            task.cable.touches += 1
             verdict = self.policy.classify(st, st.indicator)
             st.decision = verdict.decision
             if verdict.event is not None:
