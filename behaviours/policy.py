@@ -252,6 +252,15 @@ class DefaultPolicy(ExplorationPolicy):
     def _crossing_walk(self, st: ExplorationState) -> bool:
         return self.uses("crossing_step") and self._in_gap(st.task) and st.felt_any
 
+    def _short_gap(self, st: ExplorationState) -> bool:
+        """A gap walk whose other end lies within d_min of its start (vision lost the
+        cable for less than a stop distance, as under the upper cable of a crossing)."""
+        if st.target is None or not self._in_gap(st.task):
+            return False
+        z = st.plane.normal
+        chord = np.asarray(st.target) - np.asarray(st.task.point)
+        return float(np.linalg.norm(chord - (chord @ z) * z)) < self.params.d_min
+
     def classify(self, st, indicator):
         verdict = super().classify(st, indicator)
         if verdict.decision != Decision.CABLE or not self.uses("height_check"):
@@ -259,11 +268,28 @@ class DefaultPolicy(ExplorationPolicy):
         p, r = self.params, st.task.cable.radius_m
         h = st.contact_height
         limit = p.obstacle_height_radii * r + p.obstacle_margin_m
+        first_in_short_gap = self.uses("crossing_step") and self._short_gap(st) and not st.added
+        balance = walk.column_balance(st.tactile_map)
+        if first_in_short_gap and h <= limit and balance < p.crossing_min_balance:
+            # the first step into a gap shorter than d_min clips a cable end with one
+            # column: the other end's tip (or another cable's), not the cable going on
+            return Verdict(
+                Decision.PLANE,
+                {
+                    "kind": "clip",
+                    "cable": st.task.cable.index,
+                    "endpoint": st.task.index,
+                    "balance": balance,
+                    "point": st.target_point.tolist(),
+                },
+            )
         crossing = p.crossing_height_radii * r + p.obstacle_margin_m
         where = {"cable": st.task.cable.index, "endpoint": st.task.index, "height_m": h}
-        if limit < h <= crossing and self._crossing_walk(st):
+        crossing_walk = self._crossing_walk(st) or first_in_short_gap
+        if limit < h <= crossing and crossing_walk:
             # as high as two cables: one over the other. A walk already on the raised
-            # (upper) branch feels its own cable there
+            # (upper) branch feels its own cable there. The first step into a gap shorter
+            # than d_min counts too: the cable goes on under the other one there
             upper = st.crossing.on_raised
             return Verdict(
                 Decision.CABLE if upper else Decision.CROSSING,

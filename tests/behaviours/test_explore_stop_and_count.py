@@ -95,3 +95,89 @@ def test_the_tree_counts_every_recorded_touch_also_a_descent_without_contact(tmp
     decisions = [t["decision"] for t in backends.recorder.touches]
     assert "none" in decisions  # the pad went down past the cable's end into the hole
     assert work.touches == len(decisions)
+
+
+def _gap_frame(line: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Point and unit tangent (xy) of the polyline ``line`` at arc ``s``."""
+    seg = np.diff(line[:, :2], axis=0)
+    u = np.r_[0, np.cumsum(np.linalg.norm(seg, axis=1))]
+    p = np.array([np.interp(s, u, line[:, 0]), np.interp(s, u, line[:, 1])])
+    k = min(int(np.searchsorted(u, s)), len(seg)) - 1
+    return p, seg[k] / np.linalg.norm(seg[k])
+
+
+class _CrossedCable(FakeCable):
+    """The fake cable with another cable (radius ``upper_r``) lying across it at ``mid``."""
+
+    def __init__(self, line_xy, mid, tangent, upper_r=0.0025, **kw):
+        super().__init__(line_xy, **kw)
+        self.mid, self.along, self.upper_r = mid, np.array([-tangent[1], tangent[0]]), upper_r
+
+    def surface_height(self, xy):
+        rel = np.asarray(xy)[:2] - self.mid
+        d = float(np.linalg.norm(rel - (rel @ self.along) * self.along))
+        r = self.upper_r
+        if d < r:  # the upper cable: over the lower one here
+            return 2 * self.radius + r + np.sqrt(r * r - d * d)
+        return super().surface_height(xy)
+
+
+class _CutCable(FakeCable):
+    """The fake cable, cut over the arc ``(s0, s1)``: two cable ends facing each other."""
+
+    def __init__(self, line_xy, s0, s1, **kw):
+        super().__init__(line_xy, **kw)
+        seg = np.diff(self.line[:, :2], axis=0)
+        u = np.r_[0, np.cumsum(np.linalg.norm(seg, axis=1))]
+        keep = (u <= s0) | (u >= s1)
+        self.pieces = [self.line[(u <= s0)], self.line[(u >= s1)]]
+        assert not keep.all()
+
+    def surface_height(self, xy):
+        d = min(polyline_distance(np.asarray(xy)[None, :2], p) for p in self.pieces)
+        r = self.radius
+        return r + np.sqrt(r * r - d * d) if d < r else 0.0
+
+
+def _with_world(tmp_path, gap, world_of):
+    tree, backends, cable, clock, work, o = _short_gap_scene(tmp_path, gap)
+    world = world_of(cable)
+    backends.motion.cable = backends.tactile.cable = world
+    return tree, backends, clock, work, o
+
+
+def test_a_short_gap_under_a_crossing_cable_is_stepped_over_and_closed(tmp_path):
+    """Vision lost the cable for 12 mm under another one: the first step into the gap meets
+    a contact as high as two cables (a crossing), steps over it and reaches the other end."""
+    py_trees.blackboard.Blackboard.clear()
+    gap = (0.05, 0.062)
+
+    def crossed(c):
+        mid, tan = _gap_frame(c.line, 0.5 * sum(gap))
+        return _CrossedCable(c.line[:, :2], mid, tan, radius=c.radius, plane_z=c.plane_z)
+
+    tree, backends, clock, work, o = _with_world(tmp_path, gap, crossed)
+    gap_a, gap_b = o.gaps[0].endpoints
+    assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
+    ends = _ends(backends)
+    assert ends[gap_a]["reason"] == f"reached endpoint {gap_b}"
+    assert ends[gap_a]["steps"] <= 3  # the probe, (a flat top: plane,) a step over it
+    assert [e["endpoint"] for e in backends.recorder.kinds("crossing")] == [gap_a]
+
+
+def test_a_short_gap_where_the_cable_does_not_go_on_is_refused(tmp_path):
+    """Two cable ends 12 mm apart, vision linked them: touch feels no cable between them, so
+    both walks end as true ends and no walk reaches the other end (it used to close untouched)."""
+    py_trees.blackboard.Blackboard.clear()
+    gap = (0.05, 0.062)
+    tree, backends, clock, work, o = _with_world(
+        tmp_path,
+        gap,
+        lambda c: _CutCable(c.line[:, :2], *gap, radius=c.radius, plane_z=c.plane_z),
+    )
+    gap_a, gap_b = o.gaps[0].endpoints
+    assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
+    ends = _ends(backends)
+    assert ends[gap_a]["reason"].startswith("true end"), ends[gap_a]
+    assert ends[gap_b]["reason"].startswith("true end"), ends[gap_b]
+    assert all(w[1] is None for w in work.walks)
