@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import py_trees
 from fakecell import (
@@ -22,11 +24,14 @@ from trees.builder import build_tree
 from trees.runner import run_tree
 
 
-def _short_gap_scene(tmp_path, gap: tuple[float, float]):
+def _short_gap_scene(tmp_path, gap: tuple[float, float], **params):
     """The fake cell's cable seen in two segments across ``gap`` (arc, m), kept a gap by the
     ordering (its join of continuing ends below 30 mm turned off)."""
     line = centerline()
-    backends, cable, _motion, _tactile, clock = make_cell(line, mode="default")
+    # a safe height of 12 mm (over a crossing of 9 mm): shorter descents, a faster test
+    backends, cable, _motion, _tactile, clock = make_cell(
+        line, mode="default", safe_height_m=0.012, **params
+    )
     z = PLANE.point[2] + cable.radius
     total = float(np.sum(np.linalg.norm(np.diff(line, axis=0), axis=1)))
     segs = [arc_param(line, 0.0, gap[0]), arc_param(line, gap[1], total)]
@@ -40,7 +45,9 @@ def _short_gap_scene(tmp_path, gap: tuple[float, float]):
     bb = py_trees.blackboard.Client(name="test")
     bb.register_key("/endpoints", access=Access.WRITE)
     bb.register_key("/plane", access=Access.WRITE)
-    bb.set("/endpoints", endpoint_tasks(work, o))
+    gap_ends = set(o.gaps[0].endpoints) if o.gaps else set()
+    # only the two ends facing the gap are explored (the outer ends' searches cost time)
+    bb.set("/endpoints", [t for t in endpoint_tasks(work, o) if t.index in gap_ends])
     bb.set("/plane", PLANE)
     xml = tmp_path / "test_explore.xml"
     xml.write_text(TEST_TREE)
@@ -91,6 +98,10 @@ def test_the_tree_counts_every_recorded_touch_also_a_descent_without_contact(tmp
     tree, backends, cable, motion, tactile, clock, work, o = setup_scene(tmp_path, "default")
     hole = _HoleCable(cable.line[:, :2], radius=cable.radius, plane_z=cable.plane_z)
     motion.cable = tactile.cable = hole
+    bb = py_trees.blackboard.Client(name="test-outer-end")
+    bb.register_key("/endpoints", access=Access.WRITE)
+    outer = int(np.argmax(o.endpoints[:, 0]))  # the end next to the hole (x = 0.5)
+    bb.set("/endpoints", [t for t in endpoint_tasks(work, o) if t.index == outer])
     assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
     decisions = [t["decision"] for t in backends.recorder.touches]
     assert "none" in decisions  # the pad went down past the cable's end into the hole
@@ -129,18 +140,26 @@ class _CutCable(FakeCable):
         super().__init__(line_xy, **kw)
         seg = np.diff(self.line[:, :2], axis=0)
         u = np.r_[0, np.cumsum(np.linalg.norm(seg, axis=1))]
-        keep = (u <= s0) | (u >= s1)
-        self.pieces = [self.line[(u <= s0)], self.line[(u >= s1)]]
-        assert not keep.all()
+        near = 0.04  # only the cable this near the cut can be under the pad of a gap walk
+        self.pieces = [
+            self.line[(u <= s0) & (u >= s0 - near)],
+            self.line[(u >= s1) & (u <= s1 + near)],
+        ]
+
+        a = np.vstack([p[:-1, :2] for p in self.pieces])  # the segments of both pieces
+        self.seg_a, self.seg_ab = a, np.vstack([np.diff(p[:, :2], axis=0) for p in self.pieces])
 
     def surface_height(self, xy):
-        d = min(polyline_distance(np.asarray(xy)[None, :2], p) for p in self.pieces)
+        rel = np.asarray(xy)[:2] - self.seg_a
+        ab = self.seg_ab
+        t = np.clip(np.einsum("ij,ij->i", rel, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+        d = float(np.min(np.linalg.norm(rel - t[:, None] * ab, axis=1)))
         r = self.radius
         return r + np.sqrt(r * r - d * d) if d < r else 0.0
 
 
-def _with_world(tmp_path, gap, world_of):
-    tree, backends, cable, clock, work, o = _short_gap_scene(tmp_path, gap)
+def _with_world(tmp_path, gap, world_of, **params):
+    tree, backends, cable, clock, work, o = _short_gap_scene(tmp_path, gap, **params)
     world = world_of(cable)
     backends.motion.cable = backends.tactile.cable = world
     return tree, backends, clock, work, o
@@ -174,6 +193,7 @@ def test_a_short_gap_where_the_cable_does_not_go_on_is_refused(tmp_path):
         tmp_path,
         gap,
         lambda c: _CutCable(c.line[:, :2], *gap, radius=c.radius, plane_z=c.plane_z),
+        rotation_cone=math.radians(30.0),  # 4 rotations a side, not 8: a faster test
     )
     gap_a, gap_b = o.gaps[0].endpoints
     assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
