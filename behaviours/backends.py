@@ -34,6 +34,7 @@ IDEAS = (
     "directed_stop",  # stop at an endpoint only when arriving along it (not across, at a crossing)
     "crossing_step",  # at a cable-on-cable contact (self-crossing) the walk steps over it
     "probe_shift",  # the walk starts shifted by its registration probe's across-cable offset
+    "pad_flip",  # a pose the arm cannot reach is tried again with the pad turned 180° about ẑ
 )
 # Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
 # on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).

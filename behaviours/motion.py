@@ -24,13 +24,25 @@ class MoveAbove(MotionLeaf):
     first step of an endpoint (the pad comes from elsewhere) goes over at
     ``transit_height_m`` and comes down onto the safe height. RUNNING while
     moving; SUCCESS there; FAILURE "unreachable: …" (IK/limits, nothing
-    moved) or "fault: …". Preempted: the motion is cancelled.
+    moved) or "fault: …". Preempted: the motion is cancelled. When the policy
+    ``flips_pad`` and the last try of this step was unreachable, this try turns the pad
+    a half turn about ẑ (the wrist's last joint has a limit; the pad is symmetric).
     """
 
     def motions(self) -> list:
         st, p = self.state, self.params
         mc, frame = self.backends.motion, self.backends.pad_frame
         plane = st.plane
+        if st.failure == FailureKind.UNREACHABLE and self.policy.flips_pad:
+            st.pose_above = st.pose_above.copy()
+            st.pose_above[:3, :2] *= -1.0  # R R_z(pi): x and y reversed, z kept
+            st.failure, st.failure_reason = FailureKind.NONE, ""
+            self.backends.recorder.event(
+                "pad_flip",
+                cable=st.task.cable.index,
+                endpoint=st.task.index,
+                point=st.target_point.tolist(),
+            )
         poses = []
         if st.pad_down and st.contact_pose is not None:
             poses.append(pose_over(st.contact_pose, plane.point, plane.normal, p.safe_height_m))

@@ -133,6 +133,11 @@ class ExplorationPolicy:
         """The tactile map is the mean of a ``dwell_s`` pause (else the first frame)."""
         return False
 
+    @property
+    def flips_pad(self) -> bool:
+        """Whether an unreachable pose over a point is retried with the pad turned 180°."""
+        return False
+
     def classify(self, st: ExplorationState, indicator: float) -> Verdict:
         """‖H‖ > t_H: cable, else plane."""
         return Verdict(Decision.CABLE if indicator > self.params.t_H else Decision.PLANE)
@@ -248,6 +253,12 @@ class DefaultPolicy(ExplorationPolicy):
     @property
     def averages_map(self) -> bool:
         return self.uses("averaged_map")
+
+    @property
+    def flips_pad(self) -> bool:
+        # the 6 x 2 pad is symmetric under a half turn about its normal: the felt point (the
+        # map's centroid through the contact pose) and the column balance are the same
+        return self.uses("pad_flip")
 
     def _crossing_walk(self, st: ExplorationState) -> bool:
         return self.uses("crossing_step") and self._in_gap(st.task) and st.felt_any

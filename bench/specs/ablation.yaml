@@ -1,6 +1,6 @@
 # The ablation of every default-mode idea, each switched off alone (exploration.disabled_ideas),
 # over the four case studies and 30 seeded random scenes; the baseline arm in both modes gives
-# default minus paper on the same scenes. (4 + 30) scenes x (2 + 14) = 544 runs.
+# default minus paper on the same scenes. (4 + 30) scenes x (2 + 15) = 578 runs.
 #   cabletouch sweep bench/specs/ablation.yaml --out runs/ablation [--engine ray --address auto]
 #   cabletouch sweep report runs/ablation
 name: ablation

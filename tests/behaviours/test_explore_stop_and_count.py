@@ -10,6 +10,7 @@ from fakecell import (
     PLANE,
     TEST_TREE,
     FakeCable,
+    FakeHandle,
     arc_param,
     centerline,
     make_cell,
@@ -20,6 +21,7 @@ from py_trees.common import Access, Status
 
 from behaviours.state import CableWork, endpoint_tasks
 from perception.ordering import OrderingParams, ordering_from_segments
+from robot.interfaces import MotionResult, MotionStatus
 from trees.builder import build_tree
 from trees.runner import run_tree
 
@@ -201,3 +203,40 @@ def test_a_short_gap_where_the_cable_does_not_go_on_is_refused(tmp_path):
     assert ends[gap_a]["reason"].startswith("true end"), ends[gap_a]
     assert ends[gap_b]["reason"].startswith("true end"), ends[gap_b]
     assert all(w[1] is None for w in work.walks)
+
+
+def _wrist_limited(tmp_path, **params):
+    """The fake cell whose arm cannot reach a pose with the pad's y axis toward +x (a wrist
+    limit); only the two ends facing the gap are explored."""
+    py_trees.blackboard.Blackboard.clear()
+    tree, backends, cable, motion, _t, clock, work, o = setup_scene(tmp_path, "default", **params)
+    go = motion._go
+
+    def limited(kind, target):
+        T = np.asarray(target, dtype=float)
+        if T[0, 1] > 0.3:  # world x of the pad's y axis
+            return FakeHandle(clock, clock.now(), MotionResult(MotionStatus.UNREACHABLE, "joint 7"))
+        return go(kind, target)
+
+    motion._go = limited
+    bb = py_trees.blackboard.Client(name="test-gap-ends")
+    bb.register_key("/endpoints", access=Access.WRITE)
+    gap = set(o.gaps[0].endpoints)
+    bb.set("/endpoints", [t for t in endpoint_tasks(work, o) if t.index in gap])
+    assert run_tree(tree, clock, 0.01, max_ticks=20000) == Status.SUCCESS
+    return backends, work, o
+
+
+def test_an_unreachable_pose_is_tried_with_the_pad_turned_half_round(tmp_path):
+    backends, work, o = _wrist_limited(tmp_path)
+    gap_a, gap_b = o.gaps[0].endpoints
+    assert backends.recorder.kinds("pad_flip")  # the walk toward +x needed the half turn
+    assert not backends.recorder.kinds("skip_point")
+    assert _ends(backends)[gap_a]["reason"] in (
+        f"reached endpoint {gap_b}",
+        "joined a seen segment",
+    )
+    felt = work.tactile_array()
+    assert len(felt) >= 3  # the 50 mm gap felt at Δy = 10 mm
+    backends_off, work_off, _ = _wrist_limited(tmp_path, disabled_ideas=("pad_flip",))
+    assert backends_off.recorder.kinds("skip_point") and not backends_off.recorder.kinds("pad_flip")
