@@ -209,7 +209,9 @@ def _wrist_limited(tmp_path, **params):
     """The fake cell whose arm cannot reach a pose with the pad's y axis toward +x (a wrist
     limit); only the two ends facing the gap are explored."""
     py_trees.blackboard.Blackboard.clear()
-    tree, backends, cable, motion, _t, clock, work, o = setup_scene(tmp_path, "default", **params)
+    tree, backends, cable, motion, _t, clock, work, o = setup_scene(
+        tmp_path, "default", safe_height_m=0.008, **params
+    )
     go = motion._go
 
     def limited(kind, target):
