@@ -24,16 +24,16 @@ class MoveAbove(MotionLeaf):
     first step of an endpoint (the pad comes from elsewhere) goes over at
     ``transit_height_m`` and comes down onto the safe height. RUNNING while
     moving; SUCCESS there; FAILURE "unreachable: …" (IK/limits, nothing
-    moved) or "fault: …". Preempted: the motion is cancelled. When the policy
-    ``flips_pad`` and the last try of this step was unreachable, this try turns the pad
-    a half turn about ẑ (the wrist's last joint has a limit; the pad is symmetric).
+    moved) or "fault: …". Preempted: the motion is cancelled. When the last try of
+    this step was unreachable and the policy ``flips_pad`` here, this try turns the pad a
+    half turn about ẑ (the wrist's last joint has a limit; the pad is symmetric).
     """
 
     def motions(self) -> list:
         st, p = self.state, self.params
         mc, frame = self.backends.motion, self.backends.pad_frame
         plane = st.plane
-        if st.failure == FailureKind.UNREACHABLE and self.policy.flips_pad:
+        if st.failure == FailureKind.UNREACHABLE and self.policy.flips_pad(st):
             st.pose_above = st.pose_above.copy()
             st.pose_above[:3, :2] *= -1.0  # R R_z(pi): x and y reversed, z kept
             st.failure, st.failure_reason = FailureKind.NONE, ""

@@ -133,9 +133,8 @@ class ExplorationPolicy:
         """The tactile map is the mean of a ``dwell_s`` pause (else the first frame)."""
         return False
 
-    @property
-    def flips_pad(self) -> bool:
-        """Whether an unreachable pose over a point is retried with the pad turned 180°."""
+    def flips_pad(self, st: ExplorationState) -> bool:
+        """Whether this step's unreachable pose is retried with the pad turned 180°: never."""
         return False
 
     def classify(self, st: ExplorationState, indicator: float) -> Verdict:
@@ -254,11 +253,12 @@ class DefaultPolicy(ExplorationPolicy):
     def averages_map(self) -> bool:
         return self.uses("averaged_map")
 
-    @property
-    def flips_pad(self) -> bool:
+    def flips_pad(self, st):
         # the 6 x 2 pad is symmetric under a half turn about its normal: the felt point (the
-        # map's centroid through the contact pose) and the column balance are the same
-        return self.uses("pad_flip")
+        # map's centroid through the contact pose) and the column balance are the same. Only
+        # for the directions nearest the heading (the search's base, +θ, -θ): a wider try
+        # seldom finds the cable, and each flipped try is one more touch (cs2_occluded: 3)
+        return self.uses("pad_flip") and st.schedule.tries <= 2
 
     def _crossing_walk(self, st: ExplorationState) -> bool:
         return self.uses("crossing_step") and self._in_gap(st.task) and st.felt_any
