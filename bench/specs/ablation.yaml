@@ -1,6 +1,6 @@
 # The ablation of every default-mode idea, each switched off alone (exploration.disabled_ideas),
 # over the four case studies and 30 seeded random scenes, in default mode (the paper's method
-# against the default one is `cabletouch bench`'s table). (4 + 30) scenes x (1 + 14) = 510 runs.
+# against the default one is `cabletouch bench`'s table). (4 + 30) scenes x (1 + 15) = 544 runs.
 #   cabletouch sweep bench/specs/ablation.yaml --out runs/ablation [--engine ray --address auto]
 #   cabletouch sweep report runs/ablation
 name: ablation
