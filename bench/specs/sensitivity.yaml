@@ -1,6 +1,7 @@
 # Sensitivity of the default mode to the seed's step Δy (parameters.delta_y) and rotation θ
 # (parameters.theta_deg): a 5 x 3 grid over the two occluded case studies (where the pad explores
-# the most) and 4 seeded random scenes. (2 + 4) scenes x (1 + 15) arms = 96 runs (the baseline is the seed's Δy = 10 mm, θ = 15°).
+# the most) and 4 seeded random scenes. (2 + 4) scenes x (1 + 15) arms = 96 runs
+# (the baseline is the seed's Δy = 10 mm, θ = 15°).
 #   cabletouch sweep bench/specs/sensitivity.yaml --out runs/sensitivity [--engine ray ...]
 #   cabletouch sweep report runs/sensitivity   # figures/vs_parameters_delta_y.png, ..._theta_deg
 name: sensitivity
