@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -24,6 +26,18 @@ OnRow = Callable[[Job, Row], None]
 MAX_ATTEMPTS = 2  # the first run and one retry
 
 ENGINES = ("local", "ray")
+
+
+def exit_with_parent(parent: int, every_s: float = 0.5) -> None:
+    """Pool initializer: the worker exits once its sweep process is gone (killed with
+    SIGKILL, say), instead of running its job on for a sweep that can no longer record it."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 class EngineError(RuntimeError):
@@ -87,7 +101,12 @@ class LocalEngine:
         """Run the queue on one pool; the jobs in flight when a process died, if one did."""
         from concurrent.futures.process import BrokenProcessPool
 
-        with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=get_context("spawn"),
+            initializer=exit_with_parent,
+            initargs=(os.getpid(),),
+        ) as pool:
             inflight: dict[Future[Row], Job] = {}
 
             def fill() -> None:

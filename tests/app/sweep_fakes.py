@@ -72,3 +72,12 @@ def flaky_worker(job: dict[str, Any]) -> dict[str, Any]:
         marker.write_text("1")
         os._exit(4)
     return fast_worker(job)
+
+
+def hanging_worker(job: dict[str, Any]) -> dict[str, Any]:
+    """Writes its process id to ``<out_dir>/../../pids/<pid>`` and never finishes."""
+    pids = Path(job["out_dir"]).parent.parent / "pids"
+    pids.mkdir(exist_ok=True)
+    (pids / str(os.getpid())).touch()
+    while True:
+        time.sleep(1.0)

@@ -98,3 +98,67 @@ def test_one_real_simulated_run_through_the_whole_path(tmp_path: Path, capsys) -
     assert row["completeness"] > 0.9 and row["topology_ok"] is True
     assert 0 < row["icp_rmse_m"] < 0.005 and row["touches"] > 0 and row["robot_time_s"] > 0
     assert (Path(row["record"]) / "result.json").is_file()
+
+
+def test_workers_exit_when_the_sweep_process_is_killed_alone(tmp_path: Path) -> None:
+    """SIGKILL of the sweep's process only (not its group): its workers leave within seconds
+    instead of running their jobs on for nobody."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "name": "orphans",
+                "scenes": {"builtin": ["cs1_clear", "cs2_clear"]},
+                "modes": ["default"],
+            }
+        )
+    )
+    out = tmp_path / "out"
+    code = DRIVER.format(root=str(ROOT), here=str(HERE)).replace("slow_worker", "hanging_worker")
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            code,
+            "sweep",
+            str(spec),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "pids").glob("*"))) < 2 if (out / "pids").is_dir() else True:
+            assert proc.poll() is None and time.monotonic() < deadline, "workers never started"
+            time.sleep(0.05)
+        workers = [int(p.name) for p in (out / "pids").iterdir()]
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 15
+        alive = workers
+        while alive and time.monotonic() < deadline:
+            time.sleep(0.1)
+            alive = [w for w in workers if _alive(w)]
+        assert not alive, f"workers {alive} still run after their sweep was killed"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        for w in [int(p.name) for p in (out / "pids").glob("*")]:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie has exited
+        return fh.read().split(")")[-1].split()[0] != "Z"
