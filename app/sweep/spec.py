@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from app.config import read_yaml
 
-MAX_RUNS = 100_000  # runs one spec may plan (the README's studies plan 96 and 160)
+MAX_RUNS = 100_000  # runs one spec may plan (the README's studies plan 60 and 160)
 
 
 class SpecError(ValueError):
