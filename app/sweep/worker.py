@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +33,29 @@ def materialize(job: dict[str, Any]) -> None:
         _ensure_file(job["scene"], job["scene_yaml"])
 
 
+def set_aside(out_dir: str | Path) -> Path | None:
+    """Move the record folder of a run that never got its row (its sweep was killed, or its
+    worker died and this is the retry) to ``<name>.interrupted-<UTC time>``, kept readable
+    beside the new one; None when there is none."""
+    p = Path(out_dir)
+    if not p.exists():
+        return None
+    stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+    aside = p.with_name(f"{p.name}.interrupted-{stamp}")
+    n = 1
+    while aside.exists():
+        aside, n = p.with_name(f"{p.name}.interrupted-{stamp}-{n}"), n + 1
+    p.rename(aside)
+    return aside
+
+
 def run_sweep_job(job: dict[str, Any]) -> dict[str, Any]:
-    """Run one job of a sweep with the real runner; the bench's row (never raises)."""
+    """Run one job of a sweep with the real runner; the bench's row (never raises).
+
+    A job runs only when the table has no row for it, so a record already in its folder is
+    a run that was cut off: it is set aside (:func:`set_aside`), not refused."""
     from app.bench import run_job
 
     materialize(job)
+    set_aside(job["out_dir"])
     return run_job(job)
