@@ -226,9 +226,15 @@ def test_streams_a_trajectory_with_busy_as_the_normal_answer(cell) -> None:
 
 
 def test_state_stream_rate_is_measured(cell) -> None:
+    """The client's rate is the controller's: compared with what the emulator really sent
+    over the same second (about 40 Hz; less on a loaded machine, whose thread runs late)."""
     emu, arm = cell
-    time.sleep(0.5)
-    assert 30 <= arm.feedback_rate_hz() <= 45
+    time.sleep(0.2)
+    n0, t0 = emu.state_messages, time.monotonic()
+    time.sleep(1.0)
+    sent = (emu.state_messages - n0) / (time.monotonic() - t0)
+    assert 20 <= sent <= 45
+    assert arm.feedback_rate_hz() == pytest.approx(sent, rel=0.15)
 
 
 # -- refusals named ---------------------------------------------------------------------------
