@@ -183,49 +183,65 @@ def _swept(rows: Sequence[dict[str, Any]], folder: Path) -> dict[str, dict[str, 
 def _plot_parameter(
     rows: Sequence[dict[str, Any]],
     key: str,
-    arm_value: dict[str, Any],
+    swept: dict[str, dict[str, Any]],
     stats: dict,
     modes: Sequence[str],
     path: Path,
 ) -> Path:
+    """Every figure against ``key``: per mode, one line per value of the other swept keys
+    (a grid's θ held while Δy varies), each point an arm's mean with its 95 % interval."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    arm_value = swept[key]
+    others = [k for k in swept if k != key]
+
+    def held(arm: str) -> str:
+        return ", ".join(f"{k.rpartition('.')[2]}={swept[k].get(arm, '?')}" for k in others)
+
+    def order(group: str) -> list[tuple[int, float | str]]:
+        out: list[tuple[int, float | str]] = []
+        for part in group.split(", ") if group else []:
+            v = part.partition("=")[2]
+            try:
+                out.append((0, float(v)))
+            except ValueError:
+                out.append((1, v))
+        return out
+
+    groups = sorted({held(a) for a in arm_value}, key=order)
     fig, axes = plt.subplots(3, 3, figsize=(13, 10))
     for ax, f in zip(axes.ravel(), FIELDS):
         for j, mode in enumerate(modes):
-            xs, ys = [], []
-            for r in rows:
-                if r["arm"] in arm_value and r["mode"] == mode and (v := _value(r, f)) is not None:
-                    xs.append(float(arm_value[r["arm"]]))
-                    ys.append(v * SCALE.get(f, 1.0))
-            if not xs:
-                continue
-            ax.scatter(xs, ys, s=10, alpha=0.35, color=f"C{j}")
-            pts = sorted(
-                (float(x), stats[(a, mode)]["figures"][f])
-                for a, x in arm_value.items()
-                if (a, mode) in stats and stats[(a, mode)]["figures"][f][0]
-            )
-            mx = [x for x, _ in pts]
-            my = [s[1] * SCALE.get(f, 1.0) for _, s in pts]
-            lo = [(s[1] - (s[2] if s[2] is not None else s[1])) * SCALE.get(f, 1.0) for _, s in pts]
-            hi = [((s[3] if s[3] is not None else s[1]) - s[1]) * SCALE.get(f, 1.0) for _, s in pts]
-            ax.errorbar(
-                mx,
-                my,
-                yerr=[lo, hi],
-                color=f"C{j}",
-                marker="o",
-                capsize=3,
-                label=f"{mode} (mean, 95 % CI)",
-            )
+            for g, group in enumerate(groups):
+                arms = {a: x for a, x in arm_value.items() if held(a) == group}
+                colour = f"C{(j * len(groups) + g) % 10}"
+                xs, ys = [], []
+                for r in rows:
+                    if r["arm"] in arms and r["mode"] == mode and (v := _value(r, f)) is not None:
+                        xs.append(float(arms[r["arm"]]))
+                        ys.append(v * SCALE.get(f, 1.0))
+                if not xs:
+                    continue
+                ax.scatter(xs, ys, s=10, alpha=0.35, color=colour)
+                pts = sorted(
+                    (float(x), stats[(a, mode)]["figures"][f])
+                    for a, x in arms.items()
+                    if (a, mode) in stats and stats[(a, mode)]["figures"][f][0]
+                )
+                sc = SCALE.get(f, 1.0)
+                mx = [x for x, _ in pts]
+                my = [s[1] * sc for _, s in pts]
+                lo = [(s[1] - (s[2] if s[2] is not None else s[1])) * sc for _, s in pts]
+                hi = [((s[3] if s[3] is not None else s[1]) - s[1]) * sc for _, s in pts]
+                label = f"{mode}" + (f", {group}" if group else "") + " (mean, 95 % CI)"
+                ax.errorbar(mx, my, yerr=[lo, hi], color=colour, marker="o", capsize=3, label=label)
         ax.set_xlabel(key)
         ax.set_title(TITLES[f], fontsize=10)
         ax.grid(alpha=0.3)
-    axes.ravel()[0].legend(fontsize=8)
+    axes.ravel()[0].legend(fontsize=7)
     fig.suptitle(f"every figure against {key}")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -364,11 +380,10 @@ def render_report(rows: Sequence[dict[str, Any]], folder: Path) -> str:
                 "",
             ]
     plots: list[Path] = []
-    for key, arm_value in _swept(rows, folder).items():
+    swept = _swept(rows, folder)
+    for key in swept:
         safe = key.replace(".", "_")
-        plots.append(
-            _plot_parameter(rows, key, arm_value, stats, modes, figures / f"vs_{safe}.png")
-        )
+        plots.append(_plot_parameter(rows, key, swept, stats, modes, figures / f"vs_{safe}.png"))
     if ablation:
         plots.append(_plot_ablation(ablation, figures / "ablation.png"))
     if plots:
