@@ -276,6 +276,34 @@ def merge_embedded(
     return Clusters(out, np.asarray(cent).reshape(-1, 3))
 
 
+@dataclass(frozen=True)
+class _Seams:
+    """What both seam repairs look at: the clusters cut to their union's bounding box (plus
+    ``touch_px + 2``), the opening that keeps a cluster's body (a third of the cable width
+    removes a sliver) and each cluster's reach of ``touch_px``."""
+
+    union: np.ndarray
+    box: tuple[int, int, int, int]  # y0, x0, y1, x1 in the image
+    sub: list[np.ndarray]
+    k_open: np.ndarray
+    near: list[np.ndarray]
+
+    @staticmethod
+    def of(masks: list[np.ndarray], touch_px: int) -> _Seams:
+        union = np.logical_or.reduce(masks)
+        bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+        pad = touch_px + 2
+        y0, x0 = max(0, by - pad), max(0, bx - pad)
+        y1, x1 = by + bh + pad, bx + bw + pad
+        sub = [m[y0:y1, x0:x1] for m in masks]
+        dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
+        r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
+        k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
+        k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+        near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+        return _Seams(union, (y0, x0, y1, x1), sub, k_open, near)
+
+
 def give_blended_seams(
     clusters: Clusters,
     rgb: np.ndarray,
@@ -296,20 +324,12 @@ def give_blended_seams(
     masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
     if len(masks) < 3:
         return clusters
-    union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
-    pad = touch_px + 2
-    y0, x0 = max(0, by - pad), max(0, bx - pad)
-    y1, x1 = by + bh + pad, bx + bw + pad
-    sub = [m[y0:y1, x0:x1] for m in masks]
-    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
-    r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
-    k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
-    k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+    seams = _Seams.of(masks, touch_px)
+    union, sub, k_open, near = seams.union, seams.sub, seams.k_open, seams.near
+    y0, x0, y1, x1 = seams.box
     w = np.array([lightness_weight, 1.0, 1.0])
     lab = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y1, x0:x1], np.uint8), cv2.COLOR_RGB2LAB)
     cent = np.asarray(clusters.centres_lab, float) * w
-    near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
     moves: list[tuple[int, tuple[slice, slice], np.ndarray, int, int]] = []
     for k, m in enumerate(sub):
         m8 = m.astype(np.uint8)
@@ -372,17 +392,9 @@ def give_edge_slivers(
     masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
     if len(masks) < 2:
         return clusters
-    union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
-    pad = touch_px + 2
-    y0, x0 = max(0, by - pad), max(0, bx - pad)
-    y1, x1 = by + bh + pad, bx + bw + pad
-    sub = [m[y0:y1, x0:x1] for m in masks]
-    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
-    r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
-    k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
-    k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
-    near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+    seams = _Seams.of(masks, touch_px)
+    union, sub, k_open, near = seams.union, seams.sub, seams.k_open, seams.near
+    y0, x0, y1, x1 = seams.box
     moves: list[tuple[int, tuple[slice, slice], np.ndarray, int]] = []
     for k, m in enumerate(sub):
         body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
