@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from synth_scenes import make_scene
+from synth_scenes import camera_pose_looking_down, make_scene
 
 from perception.pipeline import VisualParams, run_visual_pipeline
 from perception.plain_view import gap_in_plain_view
@@ -11,9 +11,7 @@ from perception.plane import Plane
 
 H, W, F, Z = 240, 320, 600.0, 0.5  # image, focal length (px), camera height (m)
 K = np.array([[F, 0.0, W / 2], [0.0, F, H / 2], [0.0, 0.0, 1.0]])
-POSE = np.eye(4)
-POSE[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down at the plane z = 0
-POSE[2, 3] = Z
+POSE = camera_pose_looking_down(Z)  # straight down at the plane z = 0
 PLANE = Plane(np.zeros(3), np.array([0.0, 0.0, 1.0]))
 R_M = 0.003  # cable radius
 R_PX = R_M * F / Z
