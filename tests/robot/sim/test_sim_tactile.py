@@ -33,6 +33,25 @@ def contact():
     return ContactModel(World.from_scene(scene), PadGeometry(), seed=1)
 
 
+def frames_after_change(sensor, count: int = 10, skip: int = 2, timeout_s: float = 5.0):
+    """The ``count`` frames that follow a pose change, read as they arrive.
+
+    Call it right after the pose changed: frames stamped after the newest one so far
+    are collected, the first ``skip`` dropped (a poll in flight may carry the old
+    pose), and the wait ends once ``count`` more came. On a loaded machine the reader
+    thread may run late; a fixed sleep then read a frame of the old pose.
+    """
+    newest = sensor.latest()
+    t0 = newest.timestamp if isinstance(newest, TactileFrame) else -np.inf
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        frames = sensor.frames_since(t0)
+        if len(frames) >= skip + count:
+            return frames[skip : skip + count]
+        time.sleep(0.005)
+    raise AssertionError(f"fewer than {skip + count} frames in {timeout_s} s after the change")
+
+
 def pad_over_cable(offset_x: float, height: float) -> np.ndarray:
     """Pad y along the cable (world x), pad x across it; the cable at pad x = offset_x."""
     T = np.eye(4)
@@ -147,11 +166,8 @@ def test_sim_and_emulated_serial_give_the_same_frames(contact):
         drv.connect()
         drv.compute_bias()
         state["pose"] = pad_over_cable(0.001, top - 0.0015)
-        time.sleep(0.05)
+        serial_map = np.mean([f.deformation_m for f in frames_after_change(drv)], axis=0)
         clock.advance(0.001)
-        serial_map = np.mean(
-            [f.deformation_m for f in drv.frames_since(time.monotonic() - 0.02)], axis=0
-        )
         sim_map = sim.latest().deformation_m
     finally:
         drv.close()
@@ -170,8 +186,7 @@ def test_emulated_serial_backend_reads_the_contact_model_through_the_driver(cont
         assert sensor.bias_ready()
         assert np.abs(sensor.latest().deformation_m).max() < 2e-5
         state["pose"] = pad_over_cable(-0.002, top - 0.002)
-        time.sleep(0.03)
-        frame = sensor.latest()
+        frame = frames_after_change(sensor)[-1]
         true = contact.deformation(state["pose"])
         np.testing.assert_allclose(frame.deformation_m, true, rtol=0.04, atol=2e-5)
         assert analyse_tactile_map(frame.deformation_m, 0.004).decision == "cable"
@@ -193,8 +208,7 @@ def test_emulated_serial_over_a_chunking_adapter_reads_the_same_contact(contact)
         assert sensor.is_connected and sensor.link.answer_bytes == 24
         assert sensor.driver.pacing == "on-answer" and sensor.emulator.timing.chunk_bytes == 8
         state["pose"] = pad_over_cable(-0.002, top - 0.002)
-        time.sleep(0.05)
-        frame = sensor.latest()
+        frame = frames_after_change(sensor)[-1]
         np.testing.assert_allclose(
             frame.deformation_m, contact.deformation(state["pose"]), rtol=0.04, atol=2e-5
         )
