@@ -133,10 +133,10 @@ def detect_board(
     corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(grey)
     if ids is None or len(ids) < max(min_corners, 4):
         return None
-    ids = ids.reshape(-1).astype(int)
-    px = corners.reshape(-1, 2).astype(float)
-    obj = np.asarray(board.getChessboardCorners(), dtype=float)[ids]
-    return board_pose(ids, px, obj, K)
+    index: np.ndarray[tuple[int], np.dtype[np.intp]] = np.asarray(ids, dtype=np.intp).reshape(-1)
+    px = np.asarray(corners, dtype=float).reshape(-1, 2)
+    obj = np.asarray(board.getChessboardCorners(), dtype=float)[index]
+    return board_pose(index, px, obj, K)
 
 
 def board_pose(
