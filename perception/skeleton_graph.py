@@ -47,9 +47,25 @@ class _Branch:
     alive: bool = True
 
     @functools.cached_property
+    def steps(self) -> np.ndarray:
+        """Length (px) of each step of the path (measured once: the path does not
+        change); walked the other way, the same steps reversed."""
+        return _step_lengths(self.path)
+
+    @functools.cached_property
+    def steps_back(self) -> np.ndarray:
+        """:attr:`steps` of the path walked from its end 1 (a contiguous copy: summed in
+        that order)."""
+        return self.steps[::-1].copy()
+
+    @functools.cached_property
     def length(self) -> float:
-        """Arc length (px) of the path (measured once: the path does not change)."""
-        return _path_length(self.path)
+        """Arc length (px) of the path."""
+        return float(self.steps.sum()) if self.path.shape[0] >= 2 else 0.0
+
+    def end_pose(self, end: int, direction_px: float) -> _Pose:
+        """:func:`_end_pose` of the path at ``end``, from the steps measured once."""
+        return _end_pose(self.path, end, direction_px, self.steps)
 
 
 def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -342,22 +358,32 @@ def _path_length(path: np.ndarray) -> float:
     return float(_step_lengths(path).sum())
 
 
-def _end_pose(path: np.ndarray, end: int, direction_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """End position (row, col) and unit direction pointing *out* of the branch there."""
+def _end_pose(
+    path: np.ndarray, end: int, direction_px: float, steps: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """End position (row, col) and unit direction pointing *out* of the branch there:
+    from the pixel ``direction_px`` of arc length before the end (``steps``: the
+    path's :func:`_step_lengths`, when the caller has them)."""
     n = path.shape[0]
-    steps = _step_lengths(path) if end == 1 else _step_lengths(path[::-1])
-    s = np.concatenate([[0.0], np.cumsum(steps)])
-    at = (lambda i: i) if end == 1 else (lambda i: n - 1 - i)  # index along the walk out
-    tip = path[at(n - 1)].astype(float)
+    tip_at = n - 1 if end == 1 else 0
+    inner_at = tip_at
     if n > 1:
-        inner = path[at(int(np.searchsorted(s, max(0.0, s[-1] - direction_px))))].astype(float)
-    else:
-        inner = tip
-    d = tip - inner
+        if steps is None:
+            steps = _step_lengths(path)
+        # arc length along the walk out (from the other end), summed in that order
+        s = np.cumsum(steps if end == 1 else steps[::-1])
+        back = float(s[-1]) - direction_px
+        k = 0 if back <= 0.0 else 1 + int(np.searchsorted(s, back))  # index along the walk
+        inner_at = k if end == 1 else n - 1 - k
     if path.dtype.kind in "iu":  # integer coordinates: exact, as np.linalg.norm
-        nrm = math.sqrt(d[0] * d[0] + d[1] * d[1])
-    else:
-        nrm = float(np.linalg.norm(d))
+        (r0, c0), (r1, c1) = path[tip_at].tolist(), path[inner_at].tolist()
+        d0, d1 = float(r0 - r1), float(c0 - c1)
+        nrm = math.sqrt(d0 * d0 + d1 * d1)
+        tip = np.array([r0, c0], dtype=float)
+        return tip, (np.array([d0 / nrm, d1 / nrm]) if nrm > 0 else np.zeros(2))
+    tip = path[tip_at].astype(float)
+    d = tip - path[inner_at].astype(float)
+    nrm = float(np.linalg.norm(d))
     return tip, (d / nrm if nrm > 0 else np.zeros(2))
 
 
@@ -420,7 +446,7 @@ def _runs_into(
     two, and both continue smoothly into it (their direction into the junction within
     ``max_angle_rad`` of the branch's direction out of it)."""
     c = find(branches[bi].cluster[end])
-    _, u = _end_pose(branches[bi].path, end, direction_px)
+    _, u = branches[bi].end_pose(end, direction_px)
     others = [
         (k, e)
         for k, b in enumerate(branches)
@@ -431,7 +457,7 @@ def _runs_into(
     if len(others) != 2:
         return False
     for k, e in others:
-        _, d = _end_pose(branches[k].path, e, direction_px)
+        _, d = branches[k].end_pose(e, direction_px)
         if _angle(d, -u) > max_angle_rad:
             return False
     return True
@@ -440,13 +466,21 @@ def _runs_into(
 def _hermite(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> np.ndarray:
     """Cubic Hermite samples (≈1 px apart) from pa leaving along da to pb arriving along -db."""
     chord = float(np.linalg.norm(pb - pa))
-    n = max(2, int(np.ceil(chord)) + 1)
-    t = np.linspace(0.0, 1.0, n)[1:-1, None]
+    h00, h10, h01, h11 = _hermite_basis(max(2, int(np.ceil(chord)) + 1))
     m0, m1 = da * chord, -db * chord
-    t2, t3 = t**2, t**3
-    h00, h10 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t
-    h01, h11 = -2 * t3 + 3 * t2, t3 - t2
     return h00 * pa + h10 * m0 + h01 * pb + h11 * m1
+
+
+@functools.cache
+def _hermite_basis(n: int) -> tuple[np.ndarray, ...]:
+    """The four cubic Hermite basis functions, (n - 2, 1) each, at the inner of n
+    evenly spaced parameters in [0, 1] (computed once per n: bridges repeat lengths)."""
+    t = np.linspace(0.0, 1.0, n)[1:-1, None]
+    t2, t3 = t**2, t**3
+    basis = (2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2)
+    for h in basis:
+        h.flags.writeable = False  # cached: shared by every call
+    return basis
 
 
 def trace_skeleton(
@@ -624,17 +658,18 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     branches: list[_Branch] = []
     for path in _branch_paths(branch_mask):
         end_regions = [_touching_label(region_labels, rc) - 1 for rc in (path[0], path[-1])]
+        branch = _Branch(path, end_regions)
         if (
             end_regions[0] >= 0
             and end_regions[0] == end_regions[1]
-            and _path_length(path) < 2 * cut_radius
+            and branch.length < 2 * cut_radius
         ):
             # a short branch (a pixel or two) between two junction regions: give its far
             # end the other region it touches
             other = _other_label(region_labels, path, end_regions[0] + 1)
             if other:
                 end_regions[1] = other - 1
-        branches.append(_Branch(path, end_regions))
+        branches.append(branch)
     return _Graph(branches, region_centroids.shape[0]), region_centroids
 
 
@@ -657,7 +692,7 @@ def _pair_ends(
     poses: dict[tuple[int, int], _Pose] = {}
     crossings: list[np.ndarray] = []
     for ends in ends_at.values():
-        pose = [_end_pose(branches[b].path, e, dir_px) for b, e in ends]
+        pose = [branches[b].end_pose(e, dir_px) for b, e in ends]
         for key, ps in zip(ends, pose, strict=True):
             poses[key] = ps
         if len(ends) < 2:
@@ -729,30 +764,39 @@ class _ChainWalker:
                 self.walk(bi, 0)
         return self.chains, self.bridged
 
-    def trimmed(self, seg: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
+    def trimmed(
+        self, seg: np.ndarray, steps: np.ndarray, at_start: bool, at_end: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Drop the last ``trim_px`` of skeleton at free ends: there the skeleton
-        curls into the corners of a cut (an occluder's edge, a blunt tip)."""
+        curls into the corners of a cut (an occluder's edge, a blunt tip). ``steps``:
+        the lengths of the steps of ``seg``; returns the kept part and its steps."""
         trim_px = self.trim_px
         if not (at_start or at_end):  # both ends at crossings: nothing to trim
-            return seg
+            return seg, steps
         if seg.shape[0] < 4:
-            return seg
-        steps = _step_lengths(seg)
+            return seg, steps
         if float(steps.sum()) < 4 * trim_px:  # (the path's length)
-            return seg
+            return seg, steps
         s_arc = np.concatenate([[0.0], np.cumsum(steps)])
         keep = np.ones(seg.shape[0], dtype=bool)
         if at_start:
             keep &= s_arc >= trim_px
         if at_end:
             keep &= s_arc <= s_arc[-1] - trim_px
-        return seg[keep] if keep.sum() >= 2 else seg
+        kept = np.flatnonzero(keep)  # one run: the arc length grows along the path
+        if kept.size < 2:
+            return seg, steps
+        first, last = int(kept[0]), int(kept[-1])
+        return seg[first : last + 1], steps[first:last]
 
-    def extension(self, seg: np.ndarray, at_start: bool, key: tuple[int, int]) -> np.ndarray:
-        """Samples (row, col) from a free end of ``seg`` straight on to the cable's
-        tip (the trimmed part, plus the half-width the skeleton stops short, plus
-        the way through a fork's junction), ordered along the chain."""
-        p_end, d = _end_pose(seg, 0 if at_start else 1, self.dir_px)
+    def extension(
+        self, seg: np.ndarray, steps: np.ndarray, at_start: bool, key: tuple[int, int]
+    ) -> np.ndarray:
+        """Samples (row, col) from a free end of ``seg`` (its step lengths ``steps``)
+        straight on to the cable's tip (the trimmed part, plus the half-width the
+        skeleton stops short, plus the way through a fork's junction), ordered along
+        the chain."""
+        p_end, d = _end_pose(seg, 0 if at_start else 1, self.dir_px, steps)
         reach = self.trim_px + self.r
         if key in self.tip_through:
             reach += max(0.0, float((self.tip_through[key] - p_end) @ d))
@@ -774,20 +818,21 @@ class _ChainWalker:
         first = True
         while True:
             self.visited[bi] = True
-            path = self.branches[bi].path  # integer pixels (float once trimmed)
-            seg = path if entry == 0 else path[::-1]
+            branch = self.branches[bi]  # integer pixels
+            seg = branch.path if entry == 0 else branch.path[::-1]
+            steps = branch.steps if entry == 0 else branch.steps_back
             exit_end = 1 - entry
             nxt = self.partner.get((bi, exit_end))
             free_start = first and (bi, entry) not in self.partner
-            seg = self.trimmed(seg, free_start, nxt is None)
+            seg, steps = self.trimmed(seg, steps, free_start, nxt is None)
             if free_start:
-                head = self.extension(seg, True, (bi, entry))
+                head = self.extension(seg, steps, True, (bi, entry))
                 if head.size:
                     add(head, True)
             add(seg.astype(float), False)
             if nxt is None or self.visited[nxt[0]]:
                 if nxt is None:
-                    tail = self.extension(seg, False, (bi, exit_end))
+                    tail = self.extension(seg, steps, False, (bi, exit_end))
                     if tail.size:
                         add(tail, True)
                 break
