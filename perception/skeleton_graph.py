@@ -187,23 +187,31 @@ def _raster_ordered(paths: list[np.ndarray], width: int) -> list[np.ndarray]:
     return [p for _, p in keyed]
 
 
-def _touching_label(labels: np.ndarray, rc: np.ndarray) -> int:
-    """Label of the region a branch end pixel touches: the nearest labelled pixel in
-    its 3 x 3, else 5 x 5, neighbourhood (0 when none), so a short branch between
-    two close junctions gets both of them."""
-    for half in (1, 2):
-        r0, c0 = max(0, rc[0] - half), max(0, rc[1] - half)
-        win = labels[r0 : rc[0] + half + 1, c0 : rc[1] + half + 1]
-        top = int(win.max())
-        if top == 0:
-            continue
-        if int(win[win > 0].min()) == top:
-            return top
-        rr, cc = np.nonzero(win)
-        if rr.size:
-            k = int(np.argmin((rr + r0 - rc[0]) ** 2 + (cc + c0 - rc[1]) ** 2))
-            return int(win[rr[k], cc[k]])
-    return 0
+def _touching_labels(labels: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """Label of the region each branch end pixel (row, col) touches: the nearest
+    labelled pixel in its 3 x 3, else 5 x 5, neighbourhood (the first in raster order
+    of those equally near; 0 when none), so a short branch between two close junctions
+    gets both of them. All ends at once."""
+    h, w = labels.shape
+    found = np.zeros(pixels.shape[0], labels.dtype)
+    for dr, dc, d2 in _NEAREST_FIRST:
+        r = pixels[:, :1] + dr
+        c = pixels[:, 1:] + dc
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        near = np.where(inside, labels[r.clip(0, h - 1), c.clip(0, w - 1)], 0)
+        k = np.argmin(np.where(near > 0, d2, np.inf), axis=1)  # the first of the nearest
+        found = np.where(found > 0, found, near[np.arange(near.shape[0]), k])
+    return found
+
+
+def _window_offsets(half: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col) offsets of a (2 half + 1)^2 window in raster order, and their squared
+    lengths."""
+    dr, dc = (a.ravel() for a in np.mgrid[-half : half + 1, -half : half + 1])
+    return dr, dc, (dr * dr + dc * dc).astype(float)
+
+
+_NEAREST_FIRST = (_window_offsets(1), _window_offsets(2))  # the 3 x 3, then the 5 x 5
 
 
 def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray, np.ndarray]:
@@ -656,8 +664,13 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     branch_mask = skel.copy()
     branch_mask.ravel()[region_flat] = False
     branches: list[_Branch] = []
-    for path in _branch_paths(branch_mask):
-        end_regions = [_touching_label(region_labels, rc) - 1 for rc in (path[0], path[-1])]
+    paths = _branch_paths(branch_mask)
+    if not paths:
+        return _Graph(branches, region_centroids.shape[0]), region_centroids
+    ends = np.concatenate([path[[0, -1]] for path in paths])
+    touched = (_touching_labels(region_labels, ends) - 1).tolist()
+    for bi, path in enumerate(paths):
+        end_regions = touched[2 * bi : 2 * bi + 2]
         branch = _Branch(path, end_regions)
         if (
             end_regions[0] >= 0
