@@ -16,7 +16,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -395,29 +395,34 @@ def _end_pose(
     return tip, (d / nrm if nrm > 0 else np.zeros(2))
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
+def _angle(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """Angle (rad) between two 2-D vectors (arrays or, cheaper to index, tuples);
+    pi / 2 when either is zero."""
     na, nb = math.hypot(a[0], a[1]), math.hypot(b[0], b[1])
     if na == 0 or nb == 0:
         return np.pi / 2
     return math.acos(max(-1.0, min(1.0, float(a[0] * b[0] + a[1] * b[1]) / (na * nb))))
 
 
-def _bend(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> float:
-    """Summed turning (rad) going out of end a, along the chord, into end b."""
-    chord = pb - pa
-    if float(chord[0] * chord[0] + chord[1] * chord[1]) < 1.0:  # (ends are pixels: exact)
-        return _angle(da, -db)
-    return _angle(da, chord) + _angle(chord, -db)
+def _bend(pa: _Pair, da: _Pair, pb: _Pair, db: _Pair) -> float:
+    """Summed turning (rad) going out of end a, along the chord, into end b (2-D
+    points and directions as tuples of floats)."""
+    chord = (pb[0] - pa[0], pb[1] - pa[1])
+    into_b = (-db[0], -db[1])
+    if chord[0] * chord[0] + chord[1] * chord[1] < 1.0:  # (ends are pixels: exact)
+        return _angle(da, into_b)
+    return _angle(da, chord) + _angle(chord, into_b)
 
 
-def _best_pairing(costs: np.ndarray, unpaired_cost: float) -> list[tuple[int, int]]:
-    """Minimum-cost matching of k ends (each paired or left alone), exhaustive for k ≤ 8."""
-    k = costs.shape[0]
+def _best_pairing(costs: list[list[float]], unpaired_cost: float) -> list[tuple[int, int]]:
+    """Minimum-cost matching of k ends (each paired or left alone), exhaustive for k ≤ 8;
+    ``costs``: the k x k pair costs (nested lists: cheap to index)."""
+    k = len(costs)
     if k > 8:  # greedy fallback
         pairs, used = [], set()
-        for flat in np.argsort(costs, axis=None):
+        for flat in np.argsort(np.array(costs), axis=None):
             i, j = divmod(int(flat), k)
-            if i < j and i not in used and j not in used and costs[i, j] < 2 * unpaired_cost:
+            if i < j and i not in used and j not in used and costs[i][j] < 2 * unpaired_cost:
                 pairs.append((i, j))
                 used |= {i, j}
         return pairs
@@ -435,7 +440,7 @@ def _best_pairing(costs: np.ndarray, unpaired_cost: float) -> list[tuple[int, in
         rec(others, acc + unpaired_cost, chosen)
         for j in others:
             chosen.append((i, j))
-            rec(tuple(x for x in others if x != j), acc + costs[i, j], chosen)
+            rec(tuple(x for x in others if x != j), acc + costs[i][j], chosen)
             chosen.pop()
 
     rec(tuple(range(k)), 0.0, [])
@@ -687,6 +692,7 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
 
 
 _Pose = tuple[np.ndarray, np.ndarray]  # (point (row, col), unit direction out of the branch)
+_Pair = tuple[float, float]
 
 
 def _pair_ends(
@@ -725,15 +731,16 @@ def _least_bending_pairs(
     bending at most ``max_bend_rad``, except that two ends left at a junction (its other
     branches were spurs) are one cable going on, however sharp the turn."""
     k = len(ends)
-    costs = np.full((k, k), np.inf)
+    at = [(tuple(p.tolist()), tuple(d.tolist())) for p, d in pose]
+    costs = [[math.inf] * k for _ in range(k)]
     for i, j in itertools.combinations(range(k), 2):
         if ends[i][0] == ends[j][0] and k > 2:
             continue  # do not close a branch on itself when others are there
-        costs[i, j] = costs[j, i] = _bend(pose[i][0], pose[i][1], pose[j][0], pose[j][1])
+        costs[i][j] = costs[j][i] = _bend(at[i][0], at[i][1], at[j][0], at[j][1])
     return [
         (i, j)
         for i, j in _best_pairing(costs, unpaired_cost=max_bend_rad)
-        if costs[i, j] <= max_bend_rad or (k == 2 and np.isfinite(costs[i, j]))
+        if costs[i][j] <= max_bend_rad or (k == 2 and math.isfinite(costs[i][j]))
     ]
 
 
