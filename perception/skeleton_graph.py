@@ -44,13 +44,8 @@ class SkeletonTrace:
 class _Branch:
     path: np.ndarray  # (N, 2) int (row, col), ordered
     cluster: list[int]  # cluster id at end 0 and end 1, -1 when free
+    steps: np.ndarray  # (N - 1,) the path's _step_lengths (walked back: the same, reversed)
     alive: bool = True
-
-    @functools.cached_property
-    def steps(self) -> np.ndarray:
-        """Length (px) of each step of the path (measured once: the path does not
-        change); walked the other way, the same steps reversed."""
-        return _step_lengths(self.path)
 
     @functools.cached_property
     def steps_back(self) -> np.ndarray:
@@ -358,6 +353,24 @@ def _step_lengths(path: np.ndarray) -> np.ndarray:
         if int(sq.max()) <= 8:
             return _SQRT_OF_INT[sq]
     return np.linalg.norm(d.astype(float), axis=1)
+
+
+def _steps_of_paths(paths: list[np.ndarray]) -> list[np.ndarray]:
+    """:func:`_step_lengths` of each path, read from the table in one pass over all the
+    paths' steps (path by path where a path is not integer or has a longer step)."""
+    if not paths or any(p.dtype.kind != "i" for p in paths):
+        return [_step_lengths(p) for p in paths]
+    walked = np.concatenate(paths)
+    d = np.diff(walked, axis=0)
+    sq = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+    sizes = np.array([p.shape[0] for p in paths])
+    ends = np.cumsum(sizes)
+    sq[ends[:-1] - 1] = 0  # the step from one path to the next is none
+    if int(sq.max(initial=0)) > 8:
+        return [_step_lengths(p) for p in paths]
+    steps = _SQRT_OF_INT[sq]
+    starts = ends - sizes
+    return [steps[a : b - 1] for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
 
 
 def _path_length(path: np.ndarray) -> float:
@@ -674,9 +687,9 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
         return _Graph(branches, region_centroids.shape[0]), region_centroids
     ends = np.concatenate([path[[0, -1]] for path in paths])
     touched = (_touching_labels(region_labels, ends) - 1).tolist()
-    for bi, path in enumerate(paths):
+    for bi, (path, steps) in enumerate(zip(paths, _steps_of_paths(paths), strict=True)):
         end_regions = touched[2 * bi : 2 * bi + 2]
-        branch = _Branch(path, end_regions)
+        branch = _Branch(path, end_regions, steps)
         if (
             end_regions[0] >= 0
             and end_regions[0] == end_regions[1]

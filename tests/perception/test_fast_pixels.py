@@ -196,6 +196,23 @@ def test_step_lengths_and_end_pose_are_the_float_computation():
     assert np.array_equal(tip, path[0]) and not u.any()
 
 
+def test_steps_of_paths_are_each_paths_step_lengths():
+    """The step lengths of many paths read in one pass are each path's own, for single
+    pixels, paths with 2 px steps and a path with a longer jump (then path by path)."""
+    from perception.skeleton_graph import _step_lengths, _steps_of_paths
+
+    rng = np.random.default_rng(5)
+    paths = [np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) + 50 for n in (1, 2, 7, 40)]
+    paths.append(np.array([[3, 3], [5, 5], [6, 4]]))  # a 2 px diagonal step
+    paths.append(np.array([[9, 9]]))
+    for group in (paths, [*paths, np.array([[0, 0], [0, 7]])], []):
+        got = _steps_of_paths(group)
+        assert len(got) == len(group)
+        for p, g in zip(group, got, strict=True):
+            want = _step_lengths(p)
+            assert g.dtype == want.dtype and np.array_equal(g, want)
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
