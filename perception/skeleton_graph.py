@@ -166,18 +166,29 @@ def _shortcut(path: np.ndarray) -> np.ndarray:
 def _raster_ordered(paths: list[np.ndarray], width: int) -> list[np.ndarray]:
     """Paths in the raster order of their first pixel, each running from the end
     farther along it from that pixel (a stable order, independent of how they
-    were found)."""
+    were found). The first pixels of all paths are found in one pass."""
+    if not paths:
+        return []
+    sizes = np.array([p.shape[0] for p in paths])
+    starts = np.cumsum(sizes) - sizes
+    walked = np.concatenate(paths)
+    total = walked.shape[0]
+    flat = walked[:, 0].astype(np.int64) * width + walked[:, 1]
+    # the raster-first pixel of each path, the first along it of equal ones (argmin's)
+    first = np.minimum.reduceat(flat * total + np.arange(total), starts)
+    flat_first, at = np.divmod(first, total)
+    moves = (walked[np.minimum(starts + 1, total - 1)] != walked[starts]).any(axis=1)
     keyed = []
-    for p in paths:
-        flat = p[:, 0].astype(np.int64) * width + p[:, 1]
-        i = int(np.argmin(flat))
-        if p.shape[0] > 1 and i == 0 and (p[1] != p[0]).any():
+    for p, i, f, moved in zip(
+        paths, (at - starts).tolist(), flat_first.tolist(), moves.tolist(), strict=True
+    ):
+        if p.shape[0] > 1 and i == 0 and moved:
             p = p[::-1]  # the arc length is 0 at that pixel and positive at the far end
         elif 0 < i < p.shape[0] - 1:  # (at the last pixel the path already runs to it)
             s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
             if s[i] < s[-1] - s[i]:
                 p = p[::-1]
-        keyed.append((int(flat[i]), p))
+        keyed.append((f, p))
     keyed.sort(key=lambda kp: kp[0])
     return [p for _, p in keyed]
 

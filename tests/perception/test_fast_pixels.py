@@ -213,6 +213,36 @@ def test_steps_of_paths_are_each_paths_step_lengths():
             assert g.dtype == want.dtype and np.array_equal(g, want)
 
 
+def test_raster_order_of_all_paths_at_once_is_each_paths_own():
+    """The paths' first pixels found in one pass give the order and orientation the
+    path-by-path argmin gave (single pixels, a pixel repeated, a first pixel at either
+    end or inside a path)."""
+    from perception.skeleton_graph import _raster_ordered
+
+    def one_by_one(paths, width):
+        keyed = []
+        for p in paths:
+            flat = p[:, 0].astype(np.int64) * width + p[:, 1]
+            i = int(np.argmin(flat))
+            if p.shape[0] > 1 and i == 0 and (p[1] != p[0]).any():
+                p = p[::-1]
+            elif 0 < i < p.shape[0] - 1:
+                s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+                if s[i] < s[-1] - s[i]:
+                    p = p[::-1]
+            keyed.append((int(flat[i]), p))
+        keyed.sort(key=lambda kp: kp[0])
+        return [p for _, p in keyed]
+
+    rng = np.random.default_rng(7)
+    paths = [np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) + 40 * n for n in (3, 9, 30)]
+    paths += [np.array([[5, 5]]), np.array([[2, 2], [2, 2]]), np.array([[8, 1], [7, 2], [8, 3]])]
+    paths += [np.array([[1, 30], [1, 31], [1, 30]])]  # the first pixel twice
+    got, want = _raster_ordered(paths, 500), one_by_one(paths, 500)
+    assert len(got) == len(want) and _raster_ordered([], 500) == []
+    assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
