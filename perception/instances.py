@@ -540,6 +540,8 @@ def _half_widths_across(
 
 
 _Run = tuple[int, int, int, np.ndarray]  # (chain, start, stop, midpoint) of a bridged run
+_AROUND_U = np.tile(np.arange(-1, 2), 3)  # the 3 x 3 around a pixel, in raster order
+_AROUND_V = np.repeat(np.arange(-1, 2), 3)
 
 
 def _flag_under(
@@ -609,34 +611,42 @@ def crossing_layers(
             near[(k, a, b)] = idx[~flags[idx]]
         return near[(k, a, b)]
 
-    def colour_pixels(k: int, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
-        uv = np.rint(inst.centerlines_px[k][beside(k, a, b)]).astype(int)
-        return np.clip(uv[:, 1], 0, h - 1), np.clip(uv[:, 0], 0, w - 1)
-
     # the strands meeting at each crossing (nearest free run within two radii), and
-    # the pixels whose colours decide; the colours converted in one call
+    # the pixels whose colours decide: the 3 x 3 at each crossing's centre, then each
+    # strand's skeleton beside it, all converted in one call
     pairs = _crossing_pairs(mids, 2.0 * r)
-    vs: list[np.ndarray] = []
-    us: list[np.ndarray] = []
-    for i, j in pairs:
-        c = np.rint(0.5 * (mids[i] + mids[j])).astype(int)
-        u0, v0 = np.clip(c[0], 1, w - 2), np.clip(c[1], 1, h - 2)
-        vs.append(np.repeat(np.arange(v0 - 1, v0 + 2), 3))
-        us.append(np.tile(np.arange(u0 - 1, u0 + 2), 3))
-        for v, u in (colour_pixels(*runs[i][:3]), colour_pixels(*runs[j][:3])):
-            vs.append(v)
-            us.append(u)
     if not pairs:
         return under
-    lab = _lab_at(img, np.concatenate(vs), np.concatenate(us))
-    bounds = np.cumsum([0] + [v.size for v in vs])
+    strands = [x for ij in pairs for x in ij]  # the two runs of each crossing, in turn
+    centre = np.rint(0.5 * (mids[strands[0::2]] + mids[strands[1::2]])).astype(int)
+    near_idx = [beside(*runs[x][:3]) for x in strands]
+    uv = np.rint(
+        np.concatenate(
+            [inst.centerlines_px[runs[x][0]][idx] for x, idx in zip(strands, near_idx, strict=True)]
+        )
+    ).astype(int)
+    u = np.concatenate(
+        [
+            (np.minimum(np.maximum(centre[:, :1], 1), w - 2) + _AROUND_U).ravel(),
+            np.minimum(np.maximum(uv[:, 0], 0), w - 1),
+        ]
+    )
+    v = np.concatenate(
+        [
+            (np.minimum(np.maximum(centre[:, 1:], 1), h - 2) + _AROUND_V).ravel(),
+            np.minimum(np.maximum(uv[:, 1], 0), h - 1),
+        ]
+    )
+    lab = _lab_at(img, v, u)
+    centres = lab[: 9 * len(pairs)].reshape(-1, 9, 3)
+    bounds = 9 * len(pairs) + np.cumsum([0] + [idx.size for idx in near_idx])
     decided: list[tuple[_Run, _Run]] = []  # (lower run, upper run)
     for n, (i, j) in enumerate(pairs):
-        parts = [lab[bounds[3 * n + q] : bounds[3 * n + q + 1]] for q in range(3)]
+        parts = [centres[n], *(lab[bounds[q] : bounds[q + 1]] for q in (2 * n, 2 * n + 1))]
         if parts[1].shape[0] == 0 or parts[2].shape[0] == 0:
             continue
-        centre, ci, cj = (x.mean(axis=0) for x in parts)
-        de_i, de_j = np.linalg.norm(ci - centre), np.linalg.norm(cj - centre)
+        at_centre, ci, cj = (x.mean(axis=0) for x in parts)
+        de_i, de_j = np.linalg.norm(ci - at_centre), np.linalg.norm(cj - at_centre)
         if abs(de_i - de_j) < min_delta_e:
             continue
         decided.append((runs[j], runs[i]) if de_i < de_j else (runs[i], runs[j]))
@@ -652,14 +662,14 @@ def crossing_layers(
 def _crossing_pairs(mids: np.ndarray, max_px: float) -> list[tuple[int, int]]:
     """Greedy pairs (i, j) of bridged runs by their midpoints (u, v): each run in turn
     with the nearest run not yet paired, when within ``max_px``."""
+    apart = np.linalg.norm(mids[None, :] - mids[:, None], axis=2)  # [i, j]: |mids[j] - mids[i]|
+    np.fill_diagonal(apart, np.inf)
     used = np.zeros(len(mids), dtype=bool)
     pairs = []
     for i in range(len(mids)):
         if used[i]:
             continue
-        d = np.linalg.norm(mids - mids[i], axis=1)
-        d[i] = np.inf
-        d[used] = np.inf
+        d = np.where(used, np.inf, apart[i])
         j = int(np.argmin(d))
         if not np.isfinite(d[j]) or d[j] > max_px:
             continue
