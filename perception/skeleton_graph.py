@@ -822,15 +822,13 @@ class _ChainWalker:
         if float(steps.sum()) < 4 * trim_px:  # (the path's length)
             return seg, steps
         s_arc = np.concatenate([[0.0], np.cumsum(steps)])
-        keep = np.ones(seg.shape[0], dtype=bool)
-        if at_start:
-            keep &= s_arc >= trim_px
-        if at_end:
-            keep &= s_arc <= s_arc[-1] - trim_px
-        kept = np.flatnonzero(keep)  # one run: the arc length grows along the path
-        if kept.size < 2:
+        # the samples kept are one run: the arc length grows along the path
+        first = int(np.searchsorted(s_arc, trim_px)) if at_start else 0  # the first >= trim
+        last = seg.shape[0] - 1
+        if at_end:  # the last <= the length less trim
+            last = int(np.searchsorted(s_arc, s_arc[-1] - trim_px, side="right")) - 1
+        if last - first + 1 < 2:
             return seg, steps
-        first, last = int(kept[0]), int(kept[-1])
         return seg[first : last + 1], steps[first:last]
 
     def extension(
@@ -853,11 +851,13 @@ class _ChainWalker:
     def walk(self, bi: int, entry: int) -> None:
         """One chain from branch ``bi`` entered at ``entry``, along the partners."""
         pts: list[np.ndarray] = []
-        flags: list[np.ndarray] = []
+        sizes: list[int] = []
+        flags: list[bool] = []
 
         def add(samples: np.ndarray, is_bridge: bool) -> None:
             pts.append(samples[:, ::-1])
-            flags.append(np.full(samples.shape[0], is_bridge, dtype=bool))
+            sizes.append(samples.shape[0])
+            flags.append(is_bridge)
 
         first = True
         while True:
@@ -873,7 +873,7 @@ class _ChainWalker:
                 head = self.extension(seg, steps, True, (bi, entry))
                 if head.size:
                     add(head, True)
-            add(seg.astype(float), False)
+            add(seg, False)  # (made float with the rest)
             if nxt is None or self.visited[nxt[0]]:
                 if nxt is None:
                     tail = self.extension(seg, steps, False, (bi, exit_end))
@@ -887,5 +887,5 @@ class _ChainWalker:
                 add(bridge, True)
             bi, entry = nxt
             first = False
-        self.chains.append(np.vstack(pts))
-        self.bridged.append(np.concatenate(flags))
+        self.chains.append(np.vstack(pts, dtype=float))
+        self.bridged.append(np.repeat(np.array(flags), sizes))
