@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from perception.pixels import row_norms
+
 
 def end_shape(
     line: np.ndarray,
@@ -47,7 +49,7 @@ def end_shape(
     if not last:
         p, ok = p[::-1], ok[::-1]
     tip = p[-1]
-    dist = np.linalg.norm(p - tip, axis=1)
+    dist = row_norms(p - tip)
     near = p[(dist <= span_px) & (dist >= skip_px) & ok]
     if near.shape[0] < min_samples:
         return None

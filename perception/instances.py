@@ -33,6 +33,7 @@ import numpy as np
 from perception.clustering import cluster_cables, same_colour
 from perception.gap_curvature import arc_residuals_rad, end_shape
 from perception.mask_distance import MaskDistance, window_distance
+from perception.pixels import row_norms
 from perception.skeleton import radius_px, skeletonize
 from perception.skeleton_graph import trace_skeleton
 
@@ -140,10 +141,7 @@ def separate_instances(
             chain, flags = chain[inside], flags[inside]  # tips extended past the border
             if mode == "default":
                 chain, flags = _clip_tips(chain, flags, part, r, p, dist)
-            if (
-                chain.shape[0] >= 2
-                and np.linalg.norm(np.diff(chain, axis=0), axis=1).sum() >= min_len
-            ):
+            if chain.shape[0] >= 2 and row_norms(np.diff(chain, axis=0)).sum() >= min_len:
                 lines.append(chain)
                 bridged.append(flags)
         if trace.crossings.size:
@@ -196,7 +194,7 @@ def _end(line: np.ndarray, last: bool, span_px: float) -> tuple[np.ndarray, np.n
     """End point and outward unit direction of an ordered pixel line."""
     p = line if last else line[::-1]
     tip = p[-1]
-    d = np.linalg.norm(p - tip, axis=1)
+    d = row_norms(p - tip)
     far = np.flatnonzero(d >= span_px)
     ref = p[far[-1]] if far.size else p[0]
     v = tip - ref
@@ -558,7 +556,7 @@ def _flag_under(
     for (lower, upper), half in zip(decided, halves, strict=True):
         k, a, b, _ = lower
         top = lines[upper[0]][max(0, upper[1] - reach) : upper[2] + reach]
-        gap = np.linalg.norm(lines[k][a:b, None] - top[None], axis=2).min(axis=1)
+        gap = row_norms(lines[k][a:b, None] - top[None]).min(axis=1)
         under[k][a:b] = gap <= (half if np.isfinite(half) else default_half)
 
 
@@ -662,7 +660,7 @@ def crossing_layers(
 def _crossing_pairs(mids: np.ndarray, max_px: float) -> list[tuple[int, int]]:
     """Greedy pairs (i, j) of bridged runs by their midpoints (u, v): each run in turn
     with the nearest run not yet paired, when within ``max_px``."""
-    apart = np.linalg.norm(mids[None, :] - mids[:, None], axis=2)  # [i, j]: |mids[j] - mids[i]|
+    apart = row_norms(mids[None, :] - mids[:, None])  # [i, j]: |mids[j] - mids[i]|
     np.fill_diagonal(apart, np.inf)
     used = np.zeros(len(mids), dtype=bool)
     pairs = []

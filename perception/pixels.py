@@ -1,8 +1,10 @@
-"""Pixel listings of bool images, fast.
+"""Pixel listings of bool images, and lengths of 2-D vectors, fast.
 
 ``np.nonzero`` on a 2-D array walks a multi-index and costs ~15 times more here
 than ``np.flatnonzero`` on the same pixels; :func:`nonzero_rc` gives the very
 same (rows, cols), in the same row-major order, from the flat indices.
+``np.linalg.norm(x, axis=-1)`` of (..., 2) vectors reduces over a length-2 axis,
+~6 times slower on a long chain than :func:`row_norms`, which gives the same floats.
 """
 
 from __future__ import annotations
@@ -29,3 +31,14 @@ def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
         return None
     cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
     return int(rows[0]), int(cols[0]), int(rows[-1]), int(cols[-1])
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=-1)`` of float 2-D vectors (..., 2), the very same
+    floats (both squares rounded, their sum rounded, then the root), computed
+    elementwise instead of by a reduction over the length-2 axis."""
+    a = np.asarray(x)
+    if a.shape[-1] != 2 or a.dtype.kind != "f":
+        return np.linalg.norm(a, axis=-1)
+    s = a * a
+    return np.sqrt(s[..., 0] + s[..., 1])

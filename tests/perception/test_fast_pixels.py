@@ -243,6 +243,23 @@ def test_raster_order_of_all_paths_at_once_is_each_paths_own():
     assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))
 
 
+def test_row_norms_are_numpys_norms():
+    """The lengths of 2-D vectors computed elementwise are numpy's norms over the last
+    axis, bit for bit (any magnitude, a matrix of differences, an empty array)."""
+    from perception.pixels import row_norms
+
+    rng = np.random.default_rng(11)
+    with np.errstate(over="ignore", under="ignore"):
+        for scale in (1e-200, 1e-3, 1.0, 640.0, 1e155, 1e200):
+            x = rng.normal(size=(500, 2)) * scale
+            assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1))
+    y = rng.normal(size=(30, 40, 2))
+    assert np.array_equal(row_norms(y), np.linalg.norm(y, axis=2))
+    assert row_norms(np.zeros((0, 2))).shape == (0,)
+    ints = rng.integers(-9, 9, size=(20, 2))
+    assert np.array_equal(row_norms(ints), np.linalg.norm(ints, axis=1))
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
