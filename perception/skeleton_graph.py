@@ -71,12 +71,9 @@ def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> n
         np.ascontiguousarray(mask, dtype=np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0
     )
     w = pad.shape[1]
-    flat = pad.ravel()
     at = (np.asarray(rows, dtype=np.intp) + 1) * w + np.asarray(cols, dtype=np.intp) + 1
-    count = np.zeros(at.shape, np.uint8)
-    for off in (-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1):
-        count += flat[at + off]
-    return count
+    ring = np.array([-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1], dtype=np.intp)
+    return pad.ravel()[ring[:, None] + at].sum(axis=0, dtype=np.uint8)  # (8, N) gathered
 
 
 def _dilate_pixels(
