@@ -53,9 +53,17 @@ def binarize(mask: np.ndarray, name: str = "mask") -> np.ndarray:
     return m > 0
 
 
+def _as_uint8(mask: np.ndarray) -> np.ndarray:
+    """A mask as a contiguous uint8 image for OpenCV: a bool mask's own bytes (0/1,
+    no copy), any other mask converted."""
+    if mask.dtype == bool:
+        return np.ascontiguousarray(mask).view(np.uint8)
+    return mask.astype(np.uint8)
+
+
 def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
     """Drop 8-connected components smaller than ``min_area_px`` pixels."""
-    m = mask.astype(np.uint8)
+    m = _as_uint8(mask)  # (read only)
     # the labels alone and a bincount: OpenCV's WithStats costs ~8 times more
     n, labels = cv2.connectedComponents(m, connectivity=8)
     on = mask if mask.dtype == bool else m > 0
@@ -99,17 +107,17 @@ def remove_small_contours(mask: np.ndarray, min_area_px: float) -> np.ndarray:
     Holes (inner contours) smaller than ``min_area_px`` are filled, so a cable
     mask with a few missing pixels stays one piece.
     """
-    m = mask.astype(np.uint8)
+    m = _as_uint8(mask)  # (findContours leaves its input as it is)
     contours, hierarchy = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
-    out = m.copy()
+    out = (m > 0).view(np.uint8)  # 0/1, a new image to draw on
     if len(contours) == 0:  # (then OpenCV gives no hierarchy: None)
-        return out.astype(bool)
+        return out.view(bool)
     for c, h in zip(contours, hierarchy[0], strict=True):
         area = cv2.contourArea(c)
         is_hole = h[3] >= 0
         if area < min_area_px:
             cv2.drawContours(out, [c], -1, 1 if is_hole else 0, thickness=cv2.FILLED)
-    return out.astype(bool)
+    return out.view(bool)  # (only 0 and 1 drawn)
 
 
 def process_cable_mask(
