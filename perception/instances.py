@@ -179,8 +179,7 @@ def _clip_tips(
             or tip[1] > h - 1 - p.border_px
         ):
             continue
-        uv = np.rint(chain[idx]).astype(int)
-        u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+        v, u = _pixels_at(chain[idx], mask.shape)
         thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2, dist)
         ok = thick >= p.tip_inset_radii * r
         first = int(np.argmax(ok)) if ok.any() else 0  # the first sample thick enough
@@ -213,12 +212,17 @@ def _behind(
     mask: np.ndarray, tip: np.ndarray, d: np.ndarray, reach: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """(v, u) of the cable pixels on 8 samples within ``reach`` behind an end."""
-    h, w = mask.shape
-    pts = tip - np.outer(np.linspace(0.0, reach, 8), d)
-    u = np.clip(np.rint(pts[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(pts[:, 1]).astype(int), 0, h - 1)
+    v, u = _pixels_at(tip - np.outer(np.linspace(0.0, reach, 8), d), mask.shape)
     ok = mask[v, u]
     return v[ok], u[ok]
+
+
+def _pixels_at(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(v, u) of the pixels nearest the points ``uv`` (N, 2), clamped into an image of
+    ``shape`` (np.clip's values, without its overhead on small arrays)."""
+    q = np.rint(uv).astype(int)
+    h, w = shape[:2]
+    return np.minimum(np.maximum(q[:, 1], 0), h - 1), np.minimum(np.maximum(q[:, 0], 0), w - 1)
 
 
 def _half_width_at(
@@ -324,9 +328,7 @@ def _full_width(
     """Per sample of a chain: a skeleton pixel (not drawn past it) where the cable is
     full width (its inscribed circle touches both sides, not a cut or a tip: there
     the skeleton bends into the corners)."""
-    h, w = mask.shape
-    uv = np.rint(line).astype(int)
-    u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+    v, u = _pixels_at(line, mask.shape)
     thick = _half_width_at(mask, v, u, int(np.ceil(2 * half)) + 2, dist)
     return ~np.asarray(flags, bool) & (thick >= 0.85 * half)
 
@@ -427,13 +429,11 @@ def _bridge_crosses_cable(
 ) -> bool:
     """Whether the straight bridge from ``pa`` along ``chord`` meets a cable pixel farther
     than two radii from both its ends."""
-    h, w = mask.shape
     m = max(2, int(dist))
     t = np.linspace(0.0, 1.0, m)[:, None]
     q = pa + t * chord
     far = (t[:, 0] * dist > 2 * r) & ((1 - t[:, 0]) * dist > 2 * r)
-    u = np.clip(np.rint(q[far, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(q[far, 1]).astype(int), 0, h - 1)
+    v, u = _pixels_at(q[far], mask.shape)
     return bool(mask[v, u].any())
 
 

@@ -71,9 +71,11 @@ class MaskDistance:
         """The distance at pixels (v, u) (int arrays inside the image)."""
         dist = self._computed()
         r, c = np.asarray(v) - self._origin[0], np.asarray(u) - self._origin[1]
-        inside = (r >= 0) & (c >= 0) & (r < dist.shape[0]) & (c < dist.shape[1])
-        if inside.all():
+        if r.size == 0 or (
+            r.min() >= 0 and c.min() >= 0 and r.max() < dist.shape[0] and c.max() < dist.shape[1]
+        ):  # all inside the box (four reductions: cheaper than the mask below)
             return dist[r, c]
+        inside = (r >= 0) & (c >= 0) & (r < dist.shape[0]) & (c < dist.shape[1])
         out = np.zeros(r.shape, np.float32)  # outside the mask's box: background
         out[inside] = dist[r[inside], c[inside]]
         return out
