@@ -111,6 +111,7 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
     nb_all = _neighbour_counts(m, walked[:, 0], walked[:, 1])  # at the contours' pixels only
     start = 0
     paths = []
+    walks = []  # (index in paths) of the walks between two ends
     for c in contours:
         rc = c[:, 0, ::-1]  # (K, 2) row, col
         nb = nb_all[start : start + rc.shape[0]]
@@ -131,8 +132,26 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
         walk = rc[e0 : e0 + other + 1]
         if walk.shape[0] < other + 1:
             walk = np.concatenate([walk, rc[: other + 1 - walk.shape[0]]])
-        paths.append(_shortcut(walk))
+        walks.append(len(paths))
+        paths.append(walk)
+    for k in _with_corners([paths[k] for k in walks]):
+        paths[walks[k]] = _shortcut(paths[walks[k]])
     return _raster_ordered(paths, m.shape[1])
+
+
+def _with_corners(walks: list[np.ndarray]) -> list[int]:
+    """Which walks have a pixel :func:`_shortcut` may drop (its two neighbours along
+    the walk touch), found in one pass over all walks (a skeleton's seldom have)."""
+    long = [k for k, w in enumerate(walks) if w.shape[0] >= 3]
+    if not long:
+        return []
+    walked = np.concatenate([walks[k] for k in long])
+    sizes = np.array([walks[k].shape[0] for k in long])
+    starts = np.cumsum(sizes) - sizes
+    corner = np.abs(walked[2:] - walked[:-2]).max(axis=1) <= 1  # [g]: pixel g + 1 may go
+    corner[np.concatenate([starts[1:] - 2, starts[1:] - 1])] = False  # across two walks
+    found = np.logical_or.reduceat(corner, starts)
+    return [long[k] for k in np.flatnonzero(found).tolist()]
 
 
 def _shortcut(path: np.ndarray) -> np.ndarray:

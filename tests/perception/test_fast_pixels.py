@@ -260,6 +260,21 @@ def test_row_norms_are_numpys_norms():
     assert np.array_equal(row_norms(ints), np.linalg.norm(ints, axis=1))
 
 
+def test_walks_with_corners_found_at_once_are_those_shortcut_changes():
+    """The walks found to have a corner in one pass are those :func:`_shortcut` would
+    change; three pixels running across two walks are no corner."""
+    from perception.skeleton_graph import _shortcut, _with_corners
+
+    straight = np.array([[5, c] for c in range(6)])
+    stair = np.array([[0, 0], [0, 1], [1, 1], [1, 2], [2, 2]])  # corners at (0, 1), (1, 2)
+    hook = np.array([[9, 0], [9, 1], [9, 2]])
+    walks = [straight, np.array([[4, 4]]), stair, hook, straight[::-1], np.array([[8, 1], [9, 1]])]
+    walks.insert(4, np.array([[10, 2], [10, 3], [10, 4]]))  # after hook: corners across two
+    found = _with_corners(walks)
+    assert found == [k for k, w in enumerate(walks) if _shortcut(w).shape != w.shape] == [2]
+    assert _with_corners([]) == [] and _with_corners([hook[:2]]) == []
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
