@@ -519,20 +519,22 @@ def _runs_into(
 def _hermite(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> np.ndarray:
     """Cubic Hermite samples (≈1 px apart) from pa leaving along da to pb arriving along -db."""
     chord = float(np.linalg.norm(pb - pa))
-    h00, h10, h01, h11 = _hermite_basis(max(2, int(np.ceil(chord)) + 1))
-    m0, m1 = da * chord, -db * chord
-    return h00 * pa + h10 * m0 + h01 * pb + h11 * m1
+    basis = _hermite_basis(max(2, int(np.ceil(chord)) + 1))
+    # h00 pa + h10 m0 + h01 pb + h11 m1, m0 = da chord, m1 = -db chord: the four terms
+    # in one product, summed over the first axis in that order (as the expression adds)
+    terms = np.array((pa, da * chord, pb, -db * chord))[:, None, :]
+    return (basis * terms).sum(axis=0)
 
 
 @functools.cache
-def _hermite_basis(n: int) -> tuple[np.ndarray, ...]:
-    """The four cubic Hermite basis functions, (n - 2, 1) each, at the inner of n
-    evenly spaced parameters in [0, 1] (computed once per n: bridges repeat lengths)."""
+def _hermite_basis(n: int) -> np.ndarray:
+    """The four cubic Hermite basis functions h00, h10, h01, h11, (4, n - 2, 1), at the
+    inner of n evenly spaced parameters in [0, 1] (computed once per n: bridges repeat
+    lengths)."""
     t = np.linspace(0.0, 1.0, n)[1:-1, None]
     t2, t3 = t**2, t**3
-    basis = (2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2)
-    for h in basis:
-        h.flags.writeable = False  # cached: shared by every call
+    basis = np.array((2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2))
+    basis.flags.writeable = False  # cached: shared by every call
     return basis
 
 

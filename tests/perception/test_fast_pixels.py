@@ -275,6 +275,27 @@ def test_walks_with_corners_found_at_once_are_those_shortcut_changes():
     assert _with_corners([]) == [] and _with_corners([hook[:2]]) == []
 
 
+def test_hermite_bridge_is_the_cubic_hermite_expression():
+    """The bridge summed from one stacked product is the four-term Hermite expression,
+    bit for bit (short and long chords, ends a pixel apart)."""
+    from perception.skeleton_graph import _hermite
+
+    rng = np.random.default_rng(17)
+    for _ in range(200):
+        pa, pb = rng.integers(0, 400, size=(2, 2)).astype(float)
+        if rng.random() < 0.1:
+            pb = pa + rng.integers(-1, 2, size=2)
+        da, db = rng.normal(size=(2, 2))
+        da, db = da / np.linalg.norm(da), db / np.linalg.norm(db)
+        chord = float(np.linalg.norm(pb - pa))
+        t = np.linspace(0.0, 1.0, max(2, int(np.ceil(chord)) + 1))[1:-1, None]
+        t2, t3 = t**2, t**3
+        m0, m1 = da * chord, -db * chord
+        want = (2 * t3 - 3 * t2 + 1) * pa + (t3 - 2 * t2 + t) * m0
+        want = want + (-2 * t3 + 3 * t2) * pb + (t3 - t2) * m1
+        assert np.array_equal(_hermite(pa, da, pb, db), want)
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
