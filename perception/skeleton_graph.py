@@ -253,14 +253,12 @@ def _regions_around(
     an offset of the disk dilated by itself and a 3 x 3 square; a piece whose disks
     the image's edge cuts is checked by labelling its own small window. (Which label
     a piece gets is not OpenCV's order; nothing downstream depends on it.)"""
-    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    disk, dr, dc = _disk_offsets(cut_radius)
     if rows.size > 400:  # many junction pixels: label the image
         region = _dilate_pixels(shape, rows, cols, disk)
         n, labels = cv2.connectedComponents(region, connectivity=8)
         flat = np.flatnonzero(region)
         return labels, _centroids(labels, flat, shape[1], n), flat
-    kr, kc = np.nonzero(disk)
-    dr, dc = cut_radius - kr, cut_radius - kc
     h, w = shape
     labels = np.zeros(shape, np.int32)
     if rows.size == 0:
@@ -274,13 +272,25 @@ def _regions_around(
     size = np.bincount(group_of, minlength=n + 1)
     clipped = ~ok.all(axis=1) & (size[group_of] > 1)
     # disks cut by the edge: the group may be pieces; label its window
-    for k in np.unique(group_of[clipped]).tolist():
+    for k in np.unique(group_of[clipped]).tolist() if clipped.any() else []:
         pieces = _split_window(flat[lab == k], w)
         for piece in pieces[1:]:
             n += 1
             lab[np.isin(flat, piece)] = n
     labels.ravel()[flat] = lab
     return labels, _centroids(labels, flat, w, n + 1), flat
+
+
+@functools.cache
+def _disk_offsets(cut_radius: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The disk of ``cut_radius`` (OpenCV's ellipse) and the (row, col) offsets from a
+    centre to its pixels, in raster order (cached: shared by every call)."""
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    kr, kc = np.nonzero(disk)
+    offsets = (disk, cut_radius - kr, cut_radius - kc)
+    for a in offsets:
+        a.flags.writeable = False
+    return offsets
 
 
 def _centroids(labels: np.ndarray, flat: np.ndarray, width: int, n: int) -> np.ndarray:
