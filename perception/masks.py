@@ -126,7 +126,7 @@ def process_cable_mask(
     """The paper's MaskProcessing for the cable mask: blur, then contour removal
     (computed on the mask's bounding box)."""
     m = binarize(mask, "cable mask")
-    x, y, w, h = cv2.boundingRect(m.astype(np.uint8))
+    x, y, w, h = cv2.boundingRect(_as_uint8(m))
     out = np.zeros_like(m)
     if w == 0 or h == 0:
         return out

@@ -9,6 +9,7 @@ same (rows, cols), in the same row-major order, from the flat indices.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 
@@ -25,7 +26,11 @@ def nonzero_rc(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
     """(row0, col0, row1, col1) inclusive of a bool mask's pixels, None when empty
-    (row and column reductions: cheaper than listing the pixels)."""
+    (OpenCV's bounding rectangle of a contiguous bool mask's bytes, else row and column
+    reductions: cheaper than listing the pixels)."""
+    if mask.dtype == bool and mask.ndim == 2 and mask.flags.c_contiguous and mask.size:
+        x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
+        return None if w == 0 else (y, x, y + h - 1, x + w - 1)
     rows = np.flatnonzero(mask.any(axis=1))
     if rows.size == 0:
         return None

@@ -296,6 +296,24 @@ def test_hermite_bridge_is_the_cubic_hermite_expression():
         assert np.array_equal(_hermite(pa, da, pb, db), want)
 
 
+def test_bounding_box_is_the_pixels_extent():
+    """The bounding box (OpenCV's on a contiguous bool mask, reductions on a crop or a
+    0/1 mask) is the extent of the pixels, None for an empty mask."""
+    from perception.pixels import bounding_box
+
+    rng = np.random.default_rng(19)
+    for density in (0.0, 1e-4, 0.01, 0.5):
+        m = rng.random((120, 170)) < density
+        m[rng.integers(0, 120), rng.integers(0, 170)] = density > 0
+        for image in (m, m[7:100, 3:150], m.astype(np.uint8)):
+            rows, cols = np.nonzero(image)
+            want = (rows.min(), cols.min(), rows.max(), cols.max()) if rows.size else None
+            assert bounding_box(image) == want
+    edge = np.zeros((5, 6), bool)
+    edge[4, 5] = edge[0, 0] = True
+    assert bounding_box(edge) == (0, 0, 4, 5)
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
