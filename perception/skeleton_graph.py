@@ -55,7 +55,7 @@ class _Branch:
 
     @functools.cached_property
     def length(self) -> float:
-        """Arc length (px) of the path."""
+        """Arc length (px) of the path: :func:`_path_length`, from the steps measured once."""
         return float(self.steps.sum()) if self.path.shape[0] >= 2 else 0.0
 
     def end_pose(self, end: int, direction_px: float) -> _Pose:
