@@ -194,15 +194,21 @@ def _raster_ordered(paths: list[np.ndarray], width: int) -> list[np.ndarray]:
     first = np.minimum.reduceat(flat * total + np.arange(total), starts)
     flat_first, at = np.divmod(first, total)
     moves = (walked[np.minimum(starts + 1, total - 1)] != walked[starts]).any(axis=1)
+    steps = np.hypot(*np.diff(walked, axis=0).T)  # along each path (and across two: unused)
     keyed = []
-    for p, i, f, moved in zip(
-        paths, (at - starts).tolist(), flat_first.tolist(), moves.tolist(), strict=True
+    for p, i, f, moved, start in zip(
+        paths,
+        (at - starts).tolist(),
+        flat_first.tolist(),
+        moves.tolist(),
+        starts.tolist(),
+        strict=True,
     ):
         if p.shape[0] > 1 and i == 0 and moved:
             p = p[::-1]  # the arc length is 0 at that pixel and positive at the far end
         elif 0 < i < p.shape[0] - 1:  # (at the last pixel the path already runs to it)
-            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
-            if s[i] < s[-1] - s[i]:
+            s = np.cumsum(steps[start : start + p.shape[0] - 1])  # the arc length at 1..
+            if s[i - 1] < s[-1] - s[i - 1]:
                 p = p[::-1]
         keyed.append((f, p))
     keyed.sort(key=lambda kp: kp[0])
