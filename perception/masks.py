@@ -13,6 +13,8 @@ import warnings
 import cv2
 import numpy as np
 
+from perception.pixels import as_uint8
+
 
 class NonBinaryMaskWarning(UserWarning):
     """A mask with more than two values was thresholded."""
@@ -53,17 +55,9 @@ def binarize(mask: np.ndarray, name: str = "mask") -> np.ndarray:
     return m > 0
 
 
-def _as_uint8(mask: np.ndarray) -> np.ndarray:
-    """A mask as a contiguous uint8 image for OpenCV: a bool mask's own bytes (0/1,
-    no copy), any other mask converted."""
-    if mask.dtype == bool:
-        return np.ascontiguousarray(mask).view(np.uint8)
-    return mask.astype(np.uint8)
-
-
 def remove_small_components(mask: np.ndarray, min_area_px: int) -> np.ndarray:
     """Drop 8-connected components smaller than ``min_area_px`` pixels."""
-    m = _as_uint8(mask)  # (read only)
+    m = as_uint8(mask)  # (read only)
     # the labels alone and a bincount: OpenCV's WithStats costs ~8 times more
     n, labels = cv2.connectedComponents(m, connectivity=8)
     on = mask if mask.dtype == bool else m > 0
@@ -107,7 +101,7 @@ def remove_small_contours(mask: np.ndarray, min_area_px: float) -> np.ndarray:
     Holes (inner contours) smaller than ``min_area_px`` are filled, so a cable
     mask with a few missing pixels stays one piece.
     """
-    m = _as_uint8(mask)  # (findContours leaves its input as it is)
+    m = as_uint8(mask)  # (findContours leaves its input as it is)
     contours, hierarchy = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
     out = (m > 0).view(np.uint8)  # 0/1, a new image to draw on
     if len(contours) == 0:  # (then OpenCV gives no hierarchy: None)
@@ -126,7 +120,7 @@ def process_cable_mask(
     """The paper's MaskProcessing for the cable mask: blur, then contour removal
     (computed on the mask's bounding box)."""
     m = binarize(mask, "cable mask")
-    x, y, w, h = cv2.boundingRect(_as_uint8(m))
+    x, y, w, h = cv2.boundingRect(as_uint8(m))
     out = np.zeros_like(m)
     if w == 0 or h == 0:
         return out

@@ -47,3 +47,11 @@ def row_norms(x: np.ndarray) -> np.ndarray:
         return np.linalg.norm(a, axis=-1)
     s = a * a
     return np.sqrt(s[..., 0] + s[..., 1])
+
+
+def as_uint8(mask: np.ndarray) -> np.ndarray:
+    """A mask as a contiguous uint8 image for OpenCV (to read, not to draw on): a
+    contiguous bool mask's own bytes (0/1, no copy), any other mask converted."""
+    if mask.dtype == bool:
+        return np.ascontiguousarray(mask).view(np.uint8)
+    return np.ascontiguousarray(mask, dtype=np.uint8)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from perception.pixels import nonzero_rc
+from perception.pixels import as_uint8, nonzero_rc
 from perception.skeleton import bounding_box
 
 
@@ -67,9 +67,7 @@ def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> n
     """The number of set 8-neighbours (outside the image: none) of the pixels (rows,
     cols) of a bool or 0/1 mask: eight gathers at those pixels, not a filter over the
     whole image (what a 3 x 3 ring filter gives there)."""
-    pad = cv2.copyMakeBorder(
-        np.ascontiguousarray(mask, dtype=np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0
-    )
+    pad = cv2.copyMakeBorder(as_uint8(mask), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
     w = pad.shape[1]
     at = (np.asarray(rows, dtype=np.intp) + 1) * w + np.asarray(cols, dtype=np.intp) + 1
     ring = np.array([-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1], dtype=np.intp)
@@ -101,7 +99,7 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
     one-pixel-wide open path there and back; the walk from one end pixel (one
     neighbour) to the other is the path, in order. A closed loop is walked once.
     """
-    m = np.ascontiguousarray(branch_mask, dtype=np.uint8)
+    m = as_uint8(branch_mask)  # (findContours leaves its input as it is)
     if not m.any():
         return []
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -581,7 +579,7 @@ def trace_skeleton(
         return SkeletonTrace([], [])
     pad = 4
     r0, c0 = max(0, box[0] - pad), max(0, box[1] - pad)
-    crop = skel[r0 : box[2] + pad + 1, c0 : box[3] + pad + 1]
+    crop = np.ascontiguousarray(skel[r0 : box[2] + pad + 1, c0 : box[3] + pad + 1])  # one copy
     trace = _trace(
         crop,
         radius_px,
