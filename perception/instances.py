@@ -33,6 +33,7 @@ import numpy as np
 from perception.clustering import cluster_cables, same_colour
 from perception.gap_curvature import arc_residuals_rad, end_shape
 from perception.mask_distance import MaskDistance, window_distance
+from perception.pixels import row_norms
 from perception.skeleton import radius_px, skeletonize
 from perception.skeleton_graph import trace_skeleton
 
@@ -140,10 +141,7 @@ def separate_instances(
             chain, flags = chain[inside], flags[inside]  # tips extended past the border
             if mode == "default":
                 chain, flags = _clip_tips(chain, flags, part, r, p, dist)
-            if (
-                chain.shape[0] >= 2
-                and np.linalg.norm(np.diff(chain, axis=0), axis=1).sum() >= min_len
-            ):
+            if chain.shape[0] >= 2 and row_norms(np.diff(chain, axis=0)).sum() >= min_len:
                 lines.append(chain)
                 bridged.append(flags)
         if trace.crossings.size:
@@ -181,8 +179,7 @@ def _clip_tips(
             or tip[1] > h - 1 - p.border_px
         ):
             continue
-        uv = np.rint(chain[idx]).astype(int)
-        u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+        v, u = _pixels_at(chain[idx], mask.shape)
         thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2, dist)
         ok = thick >= p.tip_inset_radii * r
         first = int(np.argmax(ok)) if ok.any() else 0  # the first sample thick enough
@@ -196,7 +193,7 @@ def _end(line: np.ndarray, last: bool, span_px: float) -> tuple[np.ndarray, np.n
     """End point and outward unit direction of an ordered pixel line."""
     p = line if last else line[::-1]
     tip = p[-1]
-    d = np.linalg.norm(p - tip, axis=1)
+    d = row_norms(p - tip)
     far = np.flatnonzero(d >= span_px)
     ref = p[far[-1]] if far.size else p[0]
     v = tip - ref
@@ -215,12 +212,17 @@ def _behind(
     mask: np.ndarray, tip: np.ndarray, d: np.ndarray, reach: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """(v, u) of the cable pixels on 8 samples within ``reach`` behind an end."""
-    h, w = mask.shape
-    pts = tip - np.outer(np.linspace(0.0, reach, 8), d)
-    u = np.clip(np.rint(pts[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(pts[:, 1]).astype(int), 0, h - 1)
+    v, u = _pixels_at(tip - np.outer(np.linspace(0.0, reach, 8), d), mask.shape)
     ok = mask[v, u]
     return v[ok], u[ok]
+
+
+def _pixels_at(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(v, u) of the pixels nearest the points ``uv`` (N, 2), clamped into an image of
+    ``shape`` (np.clip's values, without its overhead on small arrays)."""
+    q = np.rint(uv).astype(int)
+    h, w = shape[:2]
+    return np.minimum(np.maximum(q[:, 1], 0), h - 1), np.minimum(np.maximum(q[:, 0], 0), w - 1)
 
 
 def _half_width_at(
@@ -326,9 +328,7 @@ def _full_width(
     """Per sample of a chain: a skeleton pixel (not drawn past it) where the cable is
     full width (its inscribed circle touches both sides, not a cut or a tip: there
     the skeleton bends into the corners)."""
-    h, w = mask.shape
-    uv = np.rint(line).astype(int)
-    u, v = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+    v, u = _pixels_at(line, mask.shape)
     thick = _half_width_at(mask, v, u, int(np.ceil(2 * half)) + 2, dist)
     return ~np.asarray(flags, bool) & (thick >= 0.85 * half)
 
@@ -429,13 +429,11 @@ def _bridge_crosses_cable(
 ) -> bool:
     """Whether the straight bridge from ``pa`` along ``chord`` meets a cable pixel farther
     than two radii from both its ends."""
-    h, w = mask.shape
     m = max(2, int(dist))
     t = np.linspace(0.0, 1.0, m)[:, None]
     q = pa + t * chord
     far = (t[:, 0] * dist > 2 * r) & ((1 - t[:, 0]) * dist > 2 * r)
-    u = np.clip(np.rint(q[far, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(q[far, 1]).astype(int), 0, h - 1)
+    v, u = _pixels_at(q[far], mask.shape)
     return bool(mask[v, u].any())
 
 
@@ -540,6 +538,8 @@ def _half_widths_across(
 
 
 _Run = tuple[int, int, int, np.ndarray]  # (chain, start, stop, midpoint) of a bridged run
+_AROUND_U = np.tile(np.arange(-1, 2), 3)  # the 3 x 3 around a pixel, in raster order
+_AROUND_V = np.repeat(np.arange(-1, 2), 3)
 
 
 def _flag_under(
@@ -556,7 +556,7 @@ def _flag_under(
     for (lower, upper), half in zip(decided, halves, strict=True):
         k, a, b, _ = lower
         top = lines[upper[0]][max(0, upper[1] - reach) : upper[2] + reach]
-        gap = np.linalg.norm(lines[k][a:b, None] - top[None], axis=2).min(axis=1)
+        gap = row_norms(lines[k][a:b, None] - top[None]).min(axis=1)
         under[k][a:b] = gap <= (half if np.isfinite(half) else default_half)
 
 
@@ -609,34 +609,42 @@ def crossing_layers(
             near[(k, a, b)] = idx[~flags[idx]]
         return near[(k, a, b)]
 
-    def colour_pixels(k: int, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
-        uv = np.rint(inst.centerlines_px[k][beside(k, a, b)]).astype(int)
-        return np.clip(uv[:, 1], 0, h - 1), np.clip(uv[:, 0], 0, w - 1)
-
     # the strands meeting at each crossing (nearest free run within two radii), and
-    # the pixels whose colours decide; the colours converted in one call
+    # the pixels whose colours decide: the 3 x 3 at each crossing's centre, then each
+    # strand's skeleton beside it, all converted in one call
     pairs = _crossing_pairs(mids, 2.0 * r)
-    vs: list[np.ndarray] = []
-    us: list[np.ndarray] = []
-    for i, j in pairs:
-        c = np.rint(0.5 * (mids[i] + mids[j])).astype(int)
-        u0, v0 = np.clip(c[0], 1, w - 2), np.clip(c[1], 1, h - 2)
-        vs.append(np.repeat(np.arange(v0 - 1, v0 + 2), 3))
-        us.append(np.tile(np.arange(u0 - 1, u0 + 2), 3))
-        for v, u in (colour_pixels(*runs[i][:3]), colour_pixels(*runs[j][:3])):
-            vs.append(v)
-            us.append(u)
     if not pairs:
         return under
-    lab = _lab_at(img, np.concatenate(vs), np.concatenate(us))
-    bounds = np.cumsum([0] + [v.size for v in vs])
+    strands = [x for ij in pairs for x in ij]  # the two runs of each crossing, in turn
+    centre = np.rint(0.5 * (mids[strands[0::2]] + mids[strands[1::2]])).astype(int)
+    near_idx = [beside(*runs[x][:3]) for x in strands]
+    uv = np.rint(
+        np.concatenate(
+            [inst.centerlines_px[runs[x][0]][idx] for x, idx in zip(strands, near_idx, strict=True)]
+        )
+    ).astype(int)
+    u = np.concatenate(
+        [
+            (np.minimum(np.maximum(centre[:, :1], 1), w - 2) + _AROUND_U).ravel(),
+            np.minimum(np.maximum(uv[:, 0], 0), w - 1),
+        ]
+    )
+    v = np.concatenate(
+        [
+            (np.minimum(np.maximum(centre[:, 1:], 1), h - 2) + _AROUND_V).ravel(),
+            np.minimum(np.maximum(uv[:, 1], 0), h - 1),
+        ]
+    )
+    lab = _lab_at(img, v, u)
+    centres = lab[: 9 * len(pairs)].reshape(-1, 9, 3)
+    bounds = 9 * len(pairs) + np.cumsum([0] + [idx.size for idx in near_idx])
     decided: list[tuple[_Run, _Run]] = []  # (lower run, upper run)
     for n, (i, j) in enumerate(pairs):
-        parts = [lab[bounds[3 * n + q] : bounds[3 * n + q + 1]] for q in range(3)]
+        parts = [centres[n], *(lab[bounds[q] : bounds[q + 1]] for q in (2 * n, 2 * n + 1))]
         if parts[1].shape[0] == 0 or parts[2].shape[0] == 0:
             continue
-        centre, ci, cj = (x.mean(axis=0) for x in parts)
-        de_i, de_j = np.linalg.norm(ci - centre), np.linalg.norm(cj - centre)
+        at_centre, ci, cj = (x.mean(axis=0) for x in parts)
+        de_i, de_j = np.linalg.norm(ci - at_centre), np.linalg.norm(cj - at_centre)
         if abs(de_i - de_j) < min_delta_e:
             continue
         decided.append((runs[j], runs[i]) if de_i < de_j else (runs[i], runs[j]))
@@ -652,14 +660,14 @@ def crossing_layers(
 def _crossing_pairs(mids: np.ndarray, max_px: float) -> list[tuple[int, int]]:
     """Greedy pairs (i, j) of bridged runs by their midpoints (u, v): each run in turn
     with the nearest run not yet paired, when within ``max_px``."""
+    apart = row_norms(mids[None, :] - mids[:, None])  # [i, j]: |mids[j] - mids[i]|
+    np.fill_diagonal(apart, np.inf)
     used = np.zeros(len(mids), dtype=bool)
     pairs = []
     for i in range(len(mids)):
         if used[i]:
             continue
-        d = np.linalg.norm(mids - mids[i], axis=1)
-        d[i] = np.inf
-        d[used] = np.inf
+        d = np.where(used, np.inf, apart[i])
         j = int(np.argmin(d))
         if not np.isfinite(d[j]) or d[j] > max_px:
             continue

@@ -16,13 +16,13 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
-from perception.pixels import nonzero_rc
+from perception.pixels import as_uint8, nonzero_rc
 from perception.skeleton import bounding_box
 
 
@@ -44,28 +44,34 @@ class SkeletonTrace:
 class _Branch:
     path: np.ndarray  # (N, 2) int (row, col), ordered
     cluster: list[int]  # cluster id at end 0 and end 1, -1 when free
+    steps: np.ndarray  # (N - 1,) the path's _step_lengths (walked back: the same, reversed)
     alive: bool = True
 
     @functools.cached_property
+    def steps_back(self) -> np.ndarray:
+        """:attr:`steps` of the path walked from its end 1 (a contiguous copy: summed in
+        that order)."""
+        return self.steps[::-1].copy()
+
+    @functools.cached_property
     def length(self) -> float:
-        """Arc length (px) of the path (measured once: the path does not change)."""
-        return _path_length(self.path)
+        """Arc length (px) of the path: :func:`_path_length`, from the steps measured once."""
+        return float(self.steps.sum()) if self.path.shape[0] >= 2 else 0.0
+
+    def end_pose(self, end: int, direction_px: float) -> _Pose:
+        """:func:`_end_pose` of the path at ``end``, from the steps measured once."""
+        return _end_pose(self.path, end, direction_px, self.steps)
 
 
 def _neighbour_counts(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """The number of set 8-neighbours (outside the image: none) of the pixels (rows,
     cols) of a bool or 0/1 mask: eight gathers at those pixels, not a filter over the
     whole image (what a 3 x 3 ring filter gives there)."""
-    pad = cv2.copyMakeBorder(
-        np.ascontiguousarray(mask, dtype=np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0
-    )
+    pad = cv2.copyMakeBorder(as_uint8(mask), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
     w = pad.shape[1]
-    flat = pad.ravel()
     at = (np.asarray(rows, dtype=np.intp) + 1) * w + np.asarray(cols, dtype=np.intp) + 1
-    count = np.zeros(at.shape, np.uint8)
-    for off in (-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1):
-        count += flat[at + off]
-    return count
+    ring = np.array([-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1], dtype=np.intp)
+    return pad.ravel()[ring[:, None] + at].sum(axis=0, dtype=np.uint8)  # (8, N) gathered
 
 
 def _dilate_pixels(
@@ -93,7 +99,7 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
     one-pixel-wide open path there and back; the walk from one end pixel (one
     neighbour) to the other is the path, in order. A closed loop is walked once.
     """
-    m = np.ascontiguousarray(branch_mask, dtype=np.uint8)
+    m = as_uint8(branch_mask)  # (findContours leaves its input as it is)
     if not m.any():
         return []
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -103,6 +109,7 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
     nb_all = _neighbour_counts(m, walked[:, 0], walked[:, 1])  # at the contours' pixels only
     start = 0
     paths = []
+    walks = []  # (index in paths) of the walks between two ends
     for c in contours:
         rc = c[:, 0, ::-1]  # (K, 2) row, col
         nb = nb_all[start : start + rc.shape[0]]
@@ -123,8 +130,26 @@ def _branch_paths(branch_mask: np.ndarray) -> list[np.ndarray]:
         walk = rc[e0 : e0 + other + 1]
         if walk.shape[0] < other + 1:
             walk = np.concatenate([walk, rc[: other + 1 - walk.shape[0]]])
-        paths.append(_shortcut(walk))
+        walks.append(len(paths))
+        paths.append(walk)
+    for k in _with_corners([paths[k] for k in walks]):
+        paths[walks[k]] = _shortcut(paths[walks[k]])
     return _raster_ordered(paths, m.shape[1])
+
+
+def _with_corners(walks: list[np.ndarray]) -> list[int]:
+    """Which walks have a pixel :func:`_shortcut` may drop (its two neighbours along
+    the walk touch), found in one pass over all walks (a skeleton's seldom have)."""
+    long = [k for k, w in enumerate(walks) if w.shape[0] >= 3]
+    if not long:
+        return []
+    walked = np.concatenate([walks[k] for k in long])
+    sizes = np.array([walks[k].shape[0] for k in long])
+    starts = np.cumsum(sizes) - sizes
+    corner = np.abs(walked[2:] - walked[:-2]).max(axis=1) <= 1  # [g]: pixel g + 1 may go
+    corner[np.concatenate([starts[1:] - 2, starts[1:] - 1])] = False  # across two walks
+    found = np.logical_or.reduceat(corner, starts)
+    return [long[k] for k in np.flatnonzero(found).tolist()]
 
 
 def _shortcut(path: np.ndarray) -> np.ndarray:
@@ -155,39 +180,64 @@ def _shortcut(path: np.ndarray) -> np.ndarray:
 def _raster_ordered(paths: list[np.ndarray], width: int) -> list[np.ndarray]:
     """Paths in the raster order of their first pixel, each running from the end
     farther along it from that pixel (a stable order, independent of how they
-    were found)."""
+    were found). The first pixels of all paths are found in one pass."""
+    if not paths:
+        return []
+    sizes = np.array([p.shape[0] for p in paths])
+    starts = np.cumsum(sizes) - sizes
+    walked = np.concatenate(paths)
+    total = walked.shape[0]
+    flat = walked[:, 0].astype(np.int64) * width + walked[:, 1]
+    # the raster-first pixel of each path, the first along it of equal ones (argmin's)
+    first = np.minimum.reduceat(flat * total + np.arange(total), starts)
+    flat_first, at = np.divmod(first, total)
+    moves = (walked[np.minimum(starts + 1, total - 1)] != walked[starts]).any(axis=1)
+    steps = np.hypot(*np.diff(walked, axis=0).T)  # along each path (and across two: unused)
     keyed = []
-    for p in paths:
-        flat = p[:, 0].astype(np.int64) * width + p[:, 1]
-        i = int(np.argmin(flat))
-        if p.shape[0] > 1 and i == 0 and (p[1] != p[0]).any():
+    for p, i, f, moved, start in zip(
+        paths,
+        (at - starts).tolist(),
+        flat_first.tolist(),
+        moves.tolist(),
+        starts.tolist(),
+        strict=True,
+    ):
+        if p.shape[0] > 1 and i == 0 and moved:
             p = p[::-1]  # the arc length is 0 at that pixel and positive at the far end
         elif 0 < i < p.shape[0] - 1:  # (at the last pixel the path already runs to it)
-            s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
-            if s[i] < s[-1] - s[i]:
+            s = np.cumsum(steps[start : start + p.shape[0] - 1])  # the arc length at 1..
+            if s[i - 1] < s[-1] - s[i - 1]:
                 p = p[::-1]
-        keyed.append((int(flat[i]), p))
+        keyed.append((f, p))
     keyed.sort(key=lambda kp: kp[0])
     return [p for _, p in keyed]
 
 
-def _touching_label(labels: np.ndarray, rc: np.ndarray) -> int:
-    """Label of the region a branch end pixel touches: the nearest labelled pixel in
-    its 3 x 3, else 5 x 5, neighbourhood (0 when none), so a short branch between
-    two close junctions gets both of them."""
-    for half in (1, 2):
-        r0, c0 = max(0, rc[0] - half), max(0, rc[1] - half)
-        win = labels[r0 : rc[0] + half + 1, c0 : rc[1] + half + 1]
-        top = int(win.max())
-        if top == 0:
-            continue
-        if int(win[win > 0].min()) == top:
-            return top
-        rr, cc = np.nonzero(win)
-        if rr.size:
-            k = int(np.argmin((rr + r0 - rc[0]) ** 2 + (cc + c0 - rc[1]) ** 2))
-            return int(win[rr[k], cc[k]])
-    return 0
+def _touching_labels(labels: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """Label of the region each branch end pixel (row, col) touches: the nearest
+    labelled pixel in its 3 x 3, else 5 x 5, neighbourhood (the first in raster order
+    of those equally near; 0 when none), so a short branch between two close junctions
+    gets both of them. All ends at once."""
+    h, w = labels.shape
+    found = np.zeros(pixels.shape[0], labels.dtype)
+    for dr, dc, d2 in _NEAREST_FIRST:
+        r = pixels[:, :1] + dr
+        c = pixels[:, 1:] + dc
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        near = np.where(inside, labels[r.clip(0, h - 1), c.clip(0, w - 1)], 0)
+        k = np.argmin(np.where(near > 0, d2, np.inf), axis=1)  # the first of the nearest
+        found = np.where(found > 0, found, near[np.arange(near.shape[0]), k])
+    return found
+
+
+def _window_offsets(half: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col) offsets of a (2 half + 1)^2 window in raster order, and their squared
+    lengths."""
+    dr, dc = (a.ravel() for a in np.mgrid[-half : half + 1, -half : half + 1])
+    return dr, dc, (dr * dr + dc * dc).astype(float)
+
+
+_NEAREST_FIRST = (_window_offsets(1), _window_offsets(2))  # the 3 x 3, then the 5 x 5
 
 
 def _junction_regions(junction: np.ndarray, cut_radius: int) -> tuple[np.ndarray, np.ndarray]:
@@ -207,14 +257,12 @@ def _regions_around(
     an offset of the disk dilated by itself and a 3 x 3 square; a piece whose disks
     the image's edge cuts is checked by labelling its own small window. (Which label
     a piece gets is not OpenCV's order; nothing downstream depends on it.)"""
-    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    disk, dr, dc = _disk_offsets(cut_radius)
     if rows.size > 400:  # many junction pixels: label the image
         region = _dilate_pixels(shape, rows, cols, disk)
         n, labels = cv2.connectedComponents(region, connectivity=8)
         flat = np.flatnonzero(region)
         return labels, _centroids(labels, flat, shape[1], n), flat
-    kr, kc = np.nonzero(disk)
-    dr, dc = cut_radius - kr, cut_radius - kc
     h, w = shape
     labels = np.zeros(shape, np.int32)
     if rows.size == 0:
@@ -228,13 +276,25 @@ def _regions_around(
     size = np.bincount(group_of, minlength=n + 1)
     clipped = ~ok.all(axis=1) & (size[group_of] > 1)
     # disks cut by the edge: the group may be pieces; label its window
-    for k in np.unique(group_of[clipped]).tolist():
+    for k in np.unique(group_of[clipped]).tolist() if clipped.any() else []:
         pieces = _split_window(flat[lab == k], w)
         for piece in pieces[1:]:
             n += 1
             lab[np.isin(flat, piece)] = n
     labels.ravel()[flat] = lab
     return labels, _centroids(labels, flat, w, n + 1), flat
+
+
+@functools.cache
+def _disk_offsets(cut_radius: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The disk of ``cut_radius`` (OpenCV's ellipse) and the (row, col) offsets from a
+    centre to its pixels, in raster order (cached: shared by every call)."""
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cut_radius + 1,) * 2)
+    kr, kc = np.nonzero(disk)
+    offsets = (disk, cut_radius - kr, cut_radius - kc)
+    for a in offsets:
+        a.flags.writeable = False
+    return offsets
 
 
 def _centroids(labels: np.ndarray, flat: np.ndarray, width: int, n: int) -> np.ndarray:
@@ -336,54 +396,87 @@ def _step_lengths(path: np.ndarray) -> np.ndarray:
     return np.linalg.norm(d.astype(float), axis=1)
 
 
+def _steps_of_paths(paths: list[np.ndarray]) -> list[np.ndarray]:
+    """:func:`_step_lengths` of each path, read from the table in one pass over all the
+    paths' steps (path by path where a path is not integer or has a longer step)."""
+    if not paths or any(p.dtype.kind != "i" for p in paths):
+        return [_step_lengths(p) for p in paths]
+    walked = np.concatenate(paths)
+    d = np.diff(walked, axis=0)
+    sq = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+    sizes = np.array([p.shape[0] for p in paths])
+    ends = np.cumsum(sizes)
+    sq[ends[:-1] - 1] = 0  # the step from one path to the next is none
+    if int(sq.max(initial=0)) > 8:
+        return [_step_lengths(p) for p in paths]
+    steps = _SQRT_OF_INT[sq]
+    starts = ends - sizes
+    return [steps[a : b - 1] for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
+
+
 def _path_length(path: np.ndarray) -> float:
     if path.shape[0] < 2:
         return 0.0
     return float(_step_lengths(path).sum())
 
 
-def _end_pose(path: np.ndarray, end: int, direction_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """End position (row, col) and unit direction pointing *out* of the branch there."""
+def _end_pose(
+    path: np.ndarray, end: int, direction_px: float, steps: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """End position (row, col) and unit direction pointing *out* of the branch there:
+    from the pixel ``direction_px`` of arc length before the end (``steps``: the
+    path's :func:`_step_lengths`, when the caller has them)."""
     n = path.shape[0]
-    steps = _step_lengths(path) if end == 1 else _step_lengths(path[::-1])
-    s = np.concatenate([[0.0], np.cumsum(steps)])
-    at = (lambda i: i) if end == 1 else (lambda i: n - 1 - i)  # index along the walk out
-    tip = path[at(n - 1)].astype(float)
+    tip_at = n - 1 if end == 1 else 0
+    inner_at = tip_at
     if n > 1:
-        inner = path[at(int(np.searchsorted(s, max(0.0, s[-1] - direction_px))))].astype(float)
-    else:
-        inner = tip
-    d = tip - inner
+        if steps is None:
+            steps = _step_lengths(path)
+        # arc length along the walk out (from the other end), summed in that order
+        s = np.cumsum(steps if end == 1 else steps[::-1])
+        back = float(s[-1]) - direction_px
+        k = 0 if back <= 0.0 else 1 + int(np.searchsorted(s, back))  # index along the walk
+        inner_at = k if end == 1 else n - 1 - k
     if path.dtype.kind in "iu":  # integer coordinates: exact, as np.linalg.norm
-        nrm = math.sqrt(d[0] * d[0] + d[1] * d[1])
-    else:
-        nrm = float(np.linalg.norm(d))
+        (r0, c0), (r1, c1) = path[tip_at].tolist(), path[inner_at].tolist()
+        d0, d1 = float(r0 - r1), float(c0 - c1)
+        nrm = math.sqrt(d0 * d0 + d1 * d1)
+        tip = np.array([r0, c0], dtype=float)
+        return tip, (np.array([d0 / nrm, d1 / nrm]) if nrm > 0 else np.zeros(2))
+    tip = path[tip_at].astype(float)
+    d = tip - path[inner_at].astype(float)
+    nrm = float(np.linalg.norm(d))
     return tip, (d / nrm if nrm > 0 else np.zeros(2))
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
+def _angle(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
+    """Angle (rad) between two 2-D vectors (arrays or, cheaper to index, tuples);
+    pi / 2 when either is zero."""
     na, nb = math.hypot(a[0], a[1]), math.hypot(b[0], b[1])
     if na == 0 or nb == 0:
         return np.pi / 2
     return math.acos(max(-1.0, min(1.0, float(a[0] * b[0] + a[1] * b[1]) / (na * nb))))
 
 
-def _bend(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> float:
-    """Summed turning (rad) going out of end a, along the chord, into end b."""
-    chord = pb - pa
-    if float(chord[0] * chord[0] + chord[1] * chord[1]) < 1.0:  # (ends are pixels: exact)
-        return _angle(da, -db)
-    return _angle(da, chord) + _angle(chord, -db)
+def _bend(pa: _Pair, da: _Pair, pb: _Pair, db: _Pair) -> float:
+    """Summed turning (rad) going out of end a, along the chord, into end b (2-D
+    points and directions as tuples of floats)."""
+    chord = (pb[0] - pa[0], pb[1] - pa[1])
+    into_b = (-db[0], -db[1])
+    if chord[0] * chord[0] + chord[1] * chord[1] < 1.0:  # (ends are pixels: exact)
+        return _angle(da, into_b)
+    return _angle(da, chord) + _angle(chord, into_b)
 
 
-def _best_pairing(costs: np.ndarray, unpaired_cost: float) -> list[tuple[int, int]]:
-    """Minimum-cost matching of k ends (each paired or left alone), exhaustive for k ≤ 8."""
-    k = costs.shape[0]
+def _best_pairing(costs: list[list[float]], unpaired_cost: float) -> list[tuple[int, int]]:
+    """Minimum-cost matching of k ends (each paired or left alone), exhaustive for k ≤ 8;
+    ``costs``: the k x k pair costs (nested lists: cheap to index)."""
+    k = len(costs)
     if k > 8:  # greedy fallback
         pairs, used = [], set()
-        for flat in np.argsort(costs, axis=None):
+        for flat in np.argsort(np.array(costs), axis=None):
             i, j = divmod(int(flat), k)
-            if i < j and i not in used and j not in used and costs[i, j] < 2 * unpaired_cost:
+            if i < j and i not in used and j not in used and costs[i][j] < 2 * unpaired_cost:
                 pairs.append((i, j))
                 used |= {i, j}
         return pairs
@@ -401,7 +494,7 @@ def _best_pairing(costs: np.ndarray, unpaired_cost: float) -> list[tuple[int, in
         rec(others, acc + unpaired_cost, chosen)
         for j in others:
             chosen.append((i, j))
-            rec(tuple(x for x in others if x != j), acc + costs[i, j], chosen)
+            rec(tuple(x for x in others if x != j), acc + costs[i][j], chosen)
             chosen.pop()
 
     rec(tuple(range(k)), 0.0, [])
@@ -420,7 +513,7 @@ def _runs_into(
     two, and both continue smoothly into it (their direction into the junction within
     ``max_angle_rad`` of the branch's direction out of it)."""
     c = find(branches[bi].cluster[end])
-    _, u = _end_pose(branches[bi].path, end, direction_px)
+    _, u = branches[bi].end_pose(end, direction_px)
     others = [
         (k, e)
         for k, b in enumerate(branches)
@@ -431,7 +524,7 @@ def _runs_into(
     if len(others) != 2:
         return False
     for k, e in others:
-        _, d = _end_pose(branches[k].path, e, direction_px)
+        _, d = branches[k].end_pose(e, direction_px)
         if _angle(d, -u) > max_angle_rad:
             return False
     return True
@@ -440,13 +533,23 @@ def _runs_into(
 def _hermite(pa: np.ndarray, da: np.ndarray, pb: np.ndarray, db: np.ndarray) -> np.ndarray:
     """Cubic Hermite samples (≈1 px apart) from pa leaving along da to pb arriving along -db."""
     chord = float(np.linalg.norm(pb - pa))
-    n = max(2, int(np.ceil(chord)) + 1)
+    basis = _hermite_basis(max(2, int(np.ceil(chord)) + 1))
+    # h00 pa + h10 m0 + h01 pb + h11 m1, m0 = da chord, m1 = -db chord: the four terms
+    # in one product, summed over the first axis in that order (as the expression adds)
+    terms = np.array((pa, da * chord, pb, -db * chord))[:, None, :]
+    return (basis * terms).sum(axis=0)
+
+
+@functools.cache
+def _hermite_basis(n: int) -> np.ndarray:
+    """The four cubic Hermite basis functions h00, h10, h01, h11, (4, n - 2, 1), at the
+    inner of n evenly spaced parameters in [0, 1] (computed once per n: bridges repeat
+    lengths)."""
     t = np.linspace(0.0, 1.0, n)[1:-1, None]
-    m0, m1 = da * chord, -db * chord
     t2, t3 = t**2, t**3
-    h00, h10 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t
-    h01, h11 = -2 * t3 + 3 * t2, t3 - t2
-    return h00 * pa + h10 * m0 + h01 * pb + h11 * m1
+    basis = np.array((2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2))
+    basis.flags.writeable = False  # cached: shared by every call
+    return basis
 
 
 def trace_skeleton(
@@ -476,7 +579,7 @@ def trace_skeleton(
         return SkeletonTrace([], [])
     pad = 4
     r0, c0 = max(0, box[0] - pad), max(0, box[1] - pad)
-    crop = skel[r0 : box[2] + pad + 1, c0 : box[3] + pad + 1]
+    crop = np.ascontiguousarray(skel[r0 : box[2] + pad + 1, c0 : box[3] + pad + 1])  # one copy
     trace = _trace(
         crop,
         radius_px,
@@ -622,23 +725,30 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     branch_mask = skel.copy()
     branch_mask.ravel()[region_flat] = False
     branches: list[_Branch] = []
-    for path in _branch_paths(branch_mask):
-        end_regions = [_touching_label(region_labels, rc) - 1 for rc in (path[0], path[-1])]
+    paths = _branch_paths(branch_mask)
+    if not paths:
+        return _Graph(branches, region_centroids.shape[0]), region_centroids
+    ends = np.concatenate([path[[0, -1]] for path in paths])
+    touched = (_touching_labels(region_labels, ends) - 1).tolist()
+    for bi, (path, steps) in enumerate(zip(paths, _steps_of_paths(paths), strict=True)):
+        end_regions = touched[2 * bi : 2 * bi + 2]
+        branch = _Branch(path, end_regions, steps)
         if (
             end_regions[0] >= 0
             and end_regions[0] == end_regions[1]
-            and _path_length(path) < 2 * cut_radius
+            and branch.length < 2 * cut_radius
         ):
             # a short branch (a pixel or two) between two junction regions: give its far
             # end the other region it touches
             other = _other_label(region_labels, path, end_regions[0] + 1)
             if other:
                 end_regions[1] = other - 1
-        branches.append(_Branch(path, end_regions))
+        branches.append(branch)
     return _Graph(branches, region_centroids.shape[0]), region_centroids
 
 
 _Pose = tuple[np.ndarray, np.ndarray]  # (point (row, col), unit direction out of the branch)
+_Pair = tuple[float, float]
 
 
 def _pair_ends(
@@ -657,7 +767,7 @@ def _pair_ends(
     poses: dict[tuple[int, int], _Pose] = {}
     crossings: list[np.ndarray] = []
     for ends in ends_at.values():
-        pose = [_end_pose(branches[b].path, e, dir_px) for b, e in ends]
+        pose = [branches[b].end_pose(e, dir_px) for b, e in ends]
         for key, ps in zip(ends, pose, strict=True):
             poses[key] = ps
         if len(ends) < 2:
@@ -677,15 +787,16 @@ def _least_bending_pairs(
     bending at most ``max_bend_rad``, except that two ends left at a junction (its other
     branches were spurs) are one cable going on, however sharp the turn."""
     k = len(ends)
-    costs = np.full((k, k), np.inf)
+    at = [(tuple(p.tolist()), tuple(d.tolist())) for p, d in pose]
+    costs = [[math.inf] * k for _ in range(k)]
     for i, j in itertools.combinations(range(k), 2):
         if ends[i][0] == ends[j][0] and k > 2:
             continue  # do not close a branch on itself when others are there
-        costs[i, j] = costs[j, i] = _bend(pose[i][0], pose[i][1], pose[j][0], pose[j][1])
+        costs[i][j] = costs[j][i] = _bend(at[i][0], at[i][1], at[j][0], at[j][1])
     return [
         (i, j)
         for i, j in _best_pairing(costs, unpaired_cost=max_bend_rad)
-        if costs[i, j] <= max_bend_rad or (k == 2 and np.isfinite(costs[i, j]))
+        if costs[i][j] <= max_bend_rad or (k == 2 and math.isfinite(costs[i][j]))
     ]
 
 
@@ -729,30 +840,37 @@ class _ChainWalker:
                 self.walk(bi, 0)
         return self.chains, self.bridged
 
-    def trimmed(self, seg: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
+    def trimmed(
+        self, seg: np.ndarray, steps: np.ndarray, at_start: bool, at_end: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Drop the last ``trim_px`` of skeleton at free ends: there the skeleton
-        curls into the corners of a cut (an occluder's edge, a blunt tip)."""
+        curls into the corners of a cut (an occluder's edge, a blunt tip). ``steps``:
+        the lengths of the steps of ``seg``; returns the kept part and its steps."""
         trim_px = self.trim_px
         if not (at_start or at_end):  # both ends at crossings: nothing to trim
-            return seg
+            return seg, steps
         if seg.shape[0] < 4:
-            return seg
-        steps = _step_lengths(seg)
+            return seg, steps
         if float(steps.sum()) < 4 * trim_px:  # (the path's length)
-            return seg
+            return seg, steps
         s_arc = np.concatenate([[0.0], np.cumsum(steps)])
-        keep = np.ones(seg.shape[0], dtype=bool)
-        if at_start:
-            keep &= s_arc >= trim_px
-        if at_end:
-            keep &= s_arc <= s_arc[-1] - trim_px
-        return seg[keep] if keep.sum() >= 2 else seg
+        # the samples kept are one run: the arc length grows along the path
+        first = int(np.searchsorted(s_arc, trim_px)) if at_start else 0  # the first >= trim
+        last = seg.shape[0] - 1
+        if at_end:  # the last <= the length less trim
+            last = int(np.searchsorted(s_arc, s_arc[-1] - trim_px, side="right")) - 1
+        if last - first + 1 < 2:
+            return seg, steps
+        return seg[first : last + 1], steps[first:last]
 
-    def extension(self, seg: np.ndarray, at_start: bool, key: tuple[int, int]) -> np.ndarray:
-        """Samples (row, col) from a free end of ``seg`` straight on to the cable's
-        tip (the trimmed part, plus the half-width the skeleton stops short, plus
-        the way through a fork's junction), ordered along the chain."""
-        p_end, d = _end_pose(seg, 0 if at_start else 1, self.dir_px)
+    def extension(
+        self, seg: np.ndarray, steps: np.ndarray, at_start: bool, key: tuple[int, int]
+    ) -> np.ndarray:
+        """Samples (row, col) from a free end of ``seg`` (its step lengths ``steps``)
+        straight on to the cable's tip (the trimmed part, plus the half-width the
+        skeleton stops short, plus the way through a fork's junction), ordered along
+        the chain."""
+        p_end, d = _end_pose(seg, 0 if at_start else 1, self.dir_px, steps)
         reach = self.trim_px + self.r
         if key in self.tip_through:
             reach += max(0.0, float((self.tip_through[key] - p_end) @ d))
@@ -765,29 +883,32 @@ class _ChainWalker:
     def walk(self, bi: int, entry: int) -> None:
         """One chain from branch ``bi`` entered at ``entry``, along the partners."""
         pts: list[np.ndarray] = []
-        flags: list[np.ndarray] = []
+        sizes: list[int] = []
+        flags: list[bool] = []
 
         def add(samples: np.ndarray, is_bridge: bool) -> None:
             pts.append(samples[:, ::-1])
-            flags.append(np.full(samples.shape[0], is_bridge, dtype=bool))
+            sizes.append(samples.shape[0])
+            flags.append(is_bridge)
 
         first = True
         while True:
             self.visited[bi] = True
-            path = self.branches[bi].path  # integer pixels (float once trimmed)
-            seg = path if entry == 0 else path[::-1]
+            branch = self.branches[bi]  # integer pixels
+            seg = branch.path if entry == 0 else branch.path[::-1]
+            steps = branch.steps if entry == 0 else branch.steps_back
             exit_end = 1 - entry
             nxt = self.partner.get((bi, exit_end))
             free_start = first and (bi, entry) not in self.partner
-            seg = self.trimmed(seg, free_start, nxt is None)
+            seg, steps = self.trimmed(seg, steps, free_start, nxt is None)
             if free_start:
-                head = self.extension(seg, True, (bi, entry))
+                head = self.extension(seg, steps, True, (bi, entry))
                 if head.size:
                     add(head, True)
-            add(seg.astype(float), False)
+            add(seg, False)  # (made float with the rest)
             if nxt is None or self.visited[nxt[0]]:
                 if nxt is None:
-                    tail = self.extension(seg, False, (bi, exit_end))
+                    tail = self.extension(seg, steps, False, (bi, exit_end))
                     if tail.size:
                         add(tail, True)
                 break
@@ -798,5 +919,5 @@ class _ChainWalker:
                 add(bridge, True)
             bi, entry = nxt
             first = False
-        self.chains.append(np.vstack(pts))
-        self.bridged.append(np.concatenate(flags))
+        self.chains.append(np.vstack(pts, dtype=float))
+        self.bridged.append(np.repeat(np.array(flags), sizes))

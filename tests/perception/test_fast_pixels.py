@@ -196,6 +196,124 @@ def test_step_lengths_and_end_pose_are_the_float_computation():
     assert np.array_equal(tip, path[0]) and not u.any()
 
 
+def test_steps_of_paths_are_each_paths_step_lengths():
+    """The step lengths of many paths read in one pass are each path's own, for single
+    pixels, paths with 2 px steps and a path with a longer jump (then path by path)."""
+    from perception.skeleton_graph import _step_lengths, _steps_of_paths
+
+    rng = np.random.default_rng(5)
+    paths = [np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) + 50 for n in (1, 2, 7, 40)]
+    paths.append(np.array([[3, 3], [5, 5], [6, 4]]))  # a 2 px diagonal step
+    paths.append(np.array([[9, 9]]))
+    for group in (paths, [*paths, np.array([[0, 0], [0, 7]])], []):
+        got = _steps_of_paths(group)
+        assert len(got) == len(group)
+        for p, g in zip(group, got, strict=True):
+            want = _step_lengths(p)
+            assert g.dtype == want.dtype and np.array_equal(g, want)
+
+
+def test_raster_order_of_all_paths_at_once_is_each_paths_own():
+    """The paths' first pixels found in one pass give the order and orientation the
+    path-by-path argmin gave (single pixels, a pixel repeated, a first pixel at either
+    end or inside a path)."""
+    from perception.skeleton_graph import _raster_ordered
+
+    def one_by_one(paths, width):
+        keyed = []
+        for p in paths:
+            flat = p[:, 0].astype(np.int64) * width + p[:, 1]
+            i = int(np.argmin(flat))
+            if p.shape[0] > 1 and i == 0 and (p[1] != p[0]).any():
+                p = p[::-1]
+            elif 0 < i < p.shape[0] - 1:
+                s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+                if s[i] < s[-1] - s[i]:
+                    p = p[::-1]
+            keyed.append((int(flat[i]), p))
+        keyed.sort(key=lambda kp: kp[0])
+        return [p for _, p in keyed]
+
+    rng = np.random.default_rng(7)
+    paths = [np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) + 40 * n for n in (3, 9, 30)]
+    paths += [np.array([[5, 5]]), np.array([[2, 2], [2, 2]]), np.array([[8, 1], [7, 2], [8, 3]])]
+    paths += [np.array([[1, 30], [1, 31], [1, 30]])]  # the first pixel twice
+    got, want = _raster_ordered(paths, 500), one_by_one(paths, 500)
+    assert len(got) == len(want) and _raster_ordered([], 500) == []
+    assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))
+
+
+def test_row_norms_are_numpys_norms():
+    """The lengths of 2-D vectors computed elementwise are numpy's norms over the last
+    axis, bit for bit (any magnitude, a matrix of differences, an empty array)."""
+    from perception.pixels import row_norms
+
+    rng = np.random.default_rng(11)
+    with np.errstate(over="ignore", under="ignore"):
+        for scale in (1e-200, 1e-3, 1.0, 640.0, 1e155, 1e200):
+            x = rng.normal(size=(500, 2)) * scale
+            assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1))
+    y = rng.normal(size=(30, 40, 2))
+    assert np.array_equal(row_norms(y), np.linalg.norm(y, axis=2))
+    assert row_norms(np.zeros((0, 2))).shape == (0,)
+    ints = rng.integers(-9, 9, size=(20, 2))
+    assert np.array_equal(row_norms(ints), np.linalg.norm(ints, axis=1))
+
+
+def test_walks_with_corners_found_at_once_are_those_shortcut_changes():
+    """The walks found to have a corner in one pass are those :func:`_shortcut` would
+    change; three pixels running across two walks are no corner."""
+    from perception.skeleton_graph import _shortcut, _with_corners
+
+    straight = np.array([[5, c] for c in range(6)])
+    stair = np.array([[0, 0], [0, 1], [1, 1], [1, 2], [2, 2]])  # corners at (0, 1), (1, 2)
+    hook = np.array([[9, 0], [9, 1], [9, 2]])
+    walks = [straight, np.array([[4, 4]]), stair, hook, straight[::-1], np.array([[8, 1], [9, 1]])]
+    walks.insert(4, np.array([[10, 2], [10, 3], [10, 4]]))  # after hook: corners across two
+    found = _with_corners(walks)
+    assert found == [k for k, w in enumerate(walks) if _shortcut(w).shape != w.shape] == [2]
+    assert _with_corners([]) == [] and _with_corners([hook[:2]]) == []
+
+
+def test_hermite_bridge_is_the_cubic_hermite_expression():
+    """The bridge summed from one stacked product is the four-term Hermite expression,
+    bit for bit (short and long chords, ends a pixel apart)."""
+    from perception.skeleton_graph import _hermite
+
+    rng = np.random.default_rng(17)
+    for _ in range(200):
+        pa, pb = rng.integers(0, 400, size=(2, 2)).astype(float)
+        if rng.random() < 0.1:
+            pb = pa + rng.integers(-1, 2, size=2)
+        da, db = rng.normal(size=(2, 2))
+        da, db = da / np.linalg.norm(da), db / np.linalg.norm(db)
+        chord = float(np.linalg.norm(pb - pa))
+        t = np.linspace(0.0, 1.0, max(2, int(np.ceil(chord)) + 1))[1:-1, None]
+        t2, t3 = t**2, t**3
+        m0, m1 = da * chord, -db * chord
+        want = (2 * t3 - 3 * t2 + 1) * pa + (t3 - 2 * t2 + t) * m0
+        want = want + (-2 * t3 + 3 * t2) * pb + (t3 - t2) * m1
+        assert np.array_equal(_hermite(pa, da, pb, db), want)
+
+
+def test_bounding_box_is_the_pixels_extent():
+    """The bounding box (OpenCV's on a contiguous bool mask, reductions on a crop or a
+    0/1 mask) is the extent of the pixels, None for an empty mask."""
+    from perception.pixels import bounding_box
+
+    rng = np.random.default_rng(19)
+    for density in (0.0, 1e-4, 0.01, 0.5):
+        m = rng.random((120, 170)) < density
+        m[rng.integers(0, 120), rng.integers(0, 170)] = density > 0
+        for image in (m, m[7:100, 3:150], m.astype(np.uint8)):
+            rows, cols = np.nonzero(image)
+            want = (rows.min(), cols.min(), rows.max(), cols.max()) if rows.size else None
+            assert bounding_box(image) == want
+    edge = np.zeros((5, 6), bool)
+    edge[4, 5] = edge[0, 0] = True
+    assert bounding_box(edge) == (0, 0, 4, 5)
+
+
 def test_junction_groups_cut_by_the_edge_are_split_by_their_window(monkeypatch):
     """A group of disks cut by the image's edge is labelled on its own window: with
     every offset taken as touching, the disks along the edge still come apart."""
