@@ -35,6 +35,7 @@ IDEAS = (
     "crossing_step",  # at a cable-on-cable contact (self-crossing) the walk steps over it
     "probe_shift",  # the walk starts shifted by its registration probe's across-cable offset
     "pad_flip",  # a pose the arm cannot reach is tried again with the pad turned 180° about ẑ
+    "other_cable",  # a contact on another cable's seen body is that cable, not this one going on
 )
 # Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
 # on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).
@@ -174,6 +175,7 @@ class ExplorationParams:
     crossing_max_turn: float = math.radians(60.0)  # crossing_step: a sharper turn = other branch
     crossing_min_balance: float = 0.1  # crossing_step: column balance below = a corner clip
     crossing_min_raise_m: float = 0.003  # crossing_step: a stop this much higher = raised branch
+    other_cable_near_radii: float = 0.5  # other_cable: felt this near another's seen body (radii)
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
     # splice_order: a visual end facing a gap cut back to its registration probe (metres)

@@ -273,6 +273,41 @@ class DefaultPolicy(ExplorationPolicy):
         return float(np.linalg.norm(chord - (chord @ z) * z)) < self.params.d_min
 
     def classify(self, st, indicator):
+        verdict = self._classify_height(st, indicator)
+        if verdict.decision == Decision.CABLE and self.uses("other_cable"):
+            return self._other_cable(st) or verdict
+        return verdict
+
+    def _other_cable(self, st: ExplorationState) -> Verdict | None:
+        """A single-cable-high contact whose felt point lies on another cluster's seen body
+        (within ``other_cable_near_radii`` of this cable's radius, across the plane): that
+        cable, not this one going on (a walk past a seen tip onto a neighbour, or along
+        it). Higher contacts (crossings, obstacles) are the height checks' to judge."""
+        others = st.task.cable.others_seen
+        p, r = self.params, st.task.cable.radius_m
+        if (
+            len(others) == 0
+            or st.contact_height > p.obstacle_height_radii * r + p.obstacle_margin_m
+        ):
+            return None
+        n = st.plane.normal
+        d = others - self.contact_point(st)
+        d -= np.outer(d @ n, n)
+        dist = float(np.sqrt(np.min(np.einsum("ij,ij->i", d, d))))
+        if dist > p.other_cable_near_radii * r:
+            return None
+        return Verdict(
+            Decision.PLANE,
+            {
+                "kind": "other_cable",
+                "cable": st.task.cable.index,
+                "endpoint": st.task.index,
+                "distance_m": dist,
+                "point": st.target_point.tolist(),
+            },
+        )
+
+    def _classify_height(self, st: ExplorationState, indicator: float) -> Verdict:
         verdict = super().classify(st, indicator)
         if verdict.decision != Decision.CABLE or not self.uses("height_check"):
             return verdict

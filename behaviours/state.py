@@ -43,6 +43,8 @@ class CableWork:
     ordering: Ordering | None = None
     sorted_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     segments: list[np.ndarray] = field(default_factory=list)
+    # the other clusters' seen pixels in the world (every few pixels; other_cable)
+    others_seen: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     endpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     reached: set[int] = field(default_factory=set)
     partner: dict[int, int] = field(default_factory=dict)  # endpoint -> endpoint across its gap

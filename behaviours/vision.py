@@ -156,6 +156,18 @@ class FitPlane(Leaf):
         return Status.SUCCESS
 
 
+# every how many pixels a cluster's seen body is kept for the other clusters (other_cable)
+_SEEN_STEP_PX = 2
+
+
+def _seen_cloud(frame: RGBDFrame, mask: np.ndarray) -> np.ndarray:
+    """A cluster's seen pixels (every ``_SEEN_STEP_PX``-th, valid depth) in the world (N, 3)."""
+    pts_c, _ = deprojection.depth_to_camera_points(
+        frame.depth_m, np.asarray(frame.K, float), mask, step=_SEEN_STEP_PX
+    )
+    return deprojection.to_world(pts_c, frame.camera_pose).reshape(-1, 3)
+
+
 class ClusterCables(Leaf):
     """Cable instances of the cable mask → one :class:`CableWork` per cluster.
 
@@ -189,6 +201,10 @@ class ClusterCables(Leaf):
         for i, m in enumerate(found.masks):
             self.backends.recorder.save_image(f"masks/cluster_{i}.png", m.astype(np.uint8) * 255)
             cables.append(CableWork(index=i, mask=m, color=found.centres_lab[i]))
+        if self.policy.uses("other_cable") and len(cables) > 1:
+            seen = [_seen_cloud(frame, c.mask) for c in cables]
+            for i, c in enumerate(cables):
+                c.others_seen = np.vstack([s for k, s in enumerate(seen) if k != i])
         self.feedback_message = f"{len(cables)} clusters"
         self._set_output("cables", cables)
         return Status.SUCCESS

@@ -156,3 +156,34 @@ def test_directed_stop_ignores_endpoints_the_walk_passes_across():
     for e, d in enumerate(dirs):
         assert (e in exclude) == (float(np.asarray(d) @ [1.0, 0, 0]) > -0.5)
     assert policy_for(ExplorationParams(mode="paper")).stop_exclusions(st) == [st.task.index]
+
+
+def test_other_cable_refuses_a_contact_on_another_cables_seen_body():
+    params = ExplorationParams()
+    policy = policy_for(params)
+    r = 0.002
+    st = _state(params, contact_height_m=2 * r - 0.0005, gap=False)
+    # the cable across the pad's middle rows: felt at the pad's centre
+    st.tactile_map = np.array([[0, 0], [1, 1], [3, 3], [3, 3], [1, 1], [0, 0]]) * 1e-3
+    assert policy.classify(st, 0.01).decision == Decision.CABLE  # nobody else seen
+    # another cluster's seen body runs across the felt point (x = 0.03): that cable
+    across = np.column_stack([np.full(41, 0.03), np.linspace(-0.02, 0.02, 41), np.full(41, 2 * r)])
+    st.task.cable.others_seen = across
+    verdict = policy.classify(st, 0.01)
+    assert verdict.decision == Decision.PLANE and verdict.event["kind"] == "other_cable"
+    assert verdict.event["distance_m"] < 1e-6
+    # two radii to the side (cables side by side): still this cable
+    st.task.cable.others_seen = across + [2 * r, 0.0, 0.0]
+    assert policy.classify(st, 0.01).decision == Decision.CABLE
+    # the threshold is the configuration's, in this cable's radii
+    wide = policy_for(ExplorationParams(other_cable_near_radii=2.5))
+    assert wide.classify(st, 0.01).decision == Decision.PLANE
+    # switched off (the ablation) or the paper's rule: the cable
+    st.task.cable.others_seen = across
+    off = policy_for(ExplorationParams(disabled_ideas=("other_cable",)))
+    assert off.classify(st, 0.01).decision == Decision.CABLE
+    assert policy_for(ExplorationParams(mode="paper")).classify(st, 0.01).decision == Decision.CABLE
+    # a contact higher than one cable on the support is the height checks' (an obstacle here)
+    high = _state(params, contact_height_m=4 * r + params.obstacle_margin_m + 0.002, gap=False)
+    high.tactile_map, high.task.cable.others_seen = st.tactile_map, across
+    assert policy.classify(high, 0.01).event["kind"] == "obstacle"
