@@ -36,6 +36,7 @@ IDEAS = (
     "probe_shift",  # the walk starts shifted by its registration probe's across-cable offset
     "pad_flip",  # a pose the arm cannot reach is tried again with the pad turned 180° about ẑ
     "other_cable",  # a contact on another cable's seen body is that cable, not this one going on
+    "visual_clearance",  # lateral moves clear what the camera sees standing; no touch on top of it
 )
 # Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
 # on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).
@@ -176,6 +177,8 @@ class ExplorationParams:
     crossing_min_balance: float = 0.1  # crossing_step: column balance below = a corner clip
     crossing_min_raise_m: float = 0.003  # crossing_step: a stop this much higher = raised branch
     other_cable_near_radii: float = 0.5  # other_cable: felt this near another's seen body (radii)
+    clearance_radius_m: float = 0.015  # visual_clearance: the pad's reach across the plane
+    clearance_margin_m: float = 0.005  # visual_clearance: kept over what the camera sees standing
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
     # splice_order: a visual end facing a gap cut back to its registration probe (metres)

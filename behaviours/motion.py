@@ -18,6 +18,12 @@ from robot.interfaces import MotionHandle, MotionResult, MotionStatus, SensorUna
 class MoveAbove(MotionLeaf):
     """Go to the safe height over the exploration point, orientation R_d.
 
+    With ``visual_clearance`` (default) the camera's view of what stands on the support
+    (``CableWork.standing_seen``: not cable, higher than the safe height less a margin)
+    shapes the move: a point within the pad's reach of it is refused as unreachable
+    before anything moves (the pad would land on top of it, or run into its side at the
+    safe height), and an endpoint's first move comes over the tallest of it.
+
     Every move is a straight line, so the pad never dips toward the plane (a
     joint-space move between two poses above the plane can): if the pad may
     be down (after a touch) it first rises straight up to the safe height; the
@@ -29,10 +35,13 @@ class MoveAbove(MotionLeaf):
     half turn about ẑ (the wrist's last joint has a limit; the pad is symmetric).
     """
 
+    _refused = ""  # visual_clearance: why this try moves nothing (the target is on top of it)
+
     def motions(self) -> list:
         st, p = self.state, self.params
         mc, frame = self.backends.motion, self.backends.pad_frame
         plane = st.plane
+        self._refused = ""
         if st.failure == FailureKind.UNREACHABLE and self.policy.flips_pad(st):
             st.pose_above = st.pose_above.copy()
             st.pose_above[:3, :2] *= -1.0  # R R_z(pi): x and y reversed, z kept
@@ -44,15 +53,43 @@ class MoveAbove(MotionLeaf):
                 point=st.target_point.tolist(),
             )
         poses = []
-        if st.pad_down and st.contact_pose is not None:
-            poses.append(pose_over(st.contact_pose, plane.point, plane.normal, p.safe_height_m))
+        down = st.contact_pose if st.contact_pose is not None else st.down_pose
+        if st.pad_down and down is not None:  # straight up first, where the pad is
+            poses.append(pose_over(down, plane.point, plane.normal, p.safe_height_m))
+        transit = p.transit_height_m
+        if self.policy.uses("visual_clearance"):
+            self._refused, transit = self._clearance(st)
+            if self._refused:
+                return []
         if st.steps <= 1 and not st.pad_down:
-            poses.append(pose_over(st.pose_above, plane.point, plane.normal, p.transit_height_m))
+            poses.append(pose_over(st.pose_above, plane.point, plane.normal, transit))
         poses.append(st.pose_above)
         return [lambda T=T: mc.move_linear(T, frame) for T in poses]
 
+    def _clearance(self, st: ExplorationState) -> tuple[str, float]:
+        """(why the target is refused, or ""; the height to come over at on an endpoint's
+        first step). The camera's standing points within ``clearance_radius_m`` of the
+        target refuse it: the pad would land on top of them. The first step comes from
+        anywhere over ``transit_height_m``, raised over the tallest of them when it is
+        not clear by ``clearance_margin_m``. (A later step moves Δy from a point the pad
+        reached, both ends clear by the radius: its way is clear too.)"""
+        cable, p, plane = st.task.cable, self.params, st.plane
+        pts, heights = cable.standing_seen, cable.standing_heights
+        if len(pts) == 0:
+            return "", p.transit_height_m
+        n = plane.normal
+        away = pts - st.pose_above[:3, 3]
+        away -= np.outer(away @ n, n)
+        near = np.einsum("ij,ij->i", away, away) <= p.clearance_radius_m**2
+        if near.any():
+            top = 1e3 * float(heights[near].max())
+            return f"unreachable: on top of something the camera sees standing {top:.0f} mm", 0.0
+        return "", max(p.transit_height_m, float(heights.max()) + p.clearance_margin_m)
+
     def finished(self) -> Status:
-        self.state.pad_down = False
+        if self._refused:
+            return self.fail_as(FailureKind.UNREACHABLE, self._refused)
+        self.state.pad_down, self.state.down_pose = False, None
         return Status.SUCCESS
 
 
@@ -74,7 +111,7 @@ class Descend(StateLeaf):
 
     def start(self) -> None:
         st = self.state
-        st.pad_down, st.touched = True, False
+        st.pad_down, st.touched, st.down_pose = True, False, None  # down over pose_above
         self._plan = self.policy.descent()
         self._pose = st.pose_above.copy()
         self._travel = 0.0
@@ -167,14 +204,14 @@ class Retract(MotionLeaf):
             return []
         if not st.pad_down or st.pose_above is None:
             return []
-        where = st.contact_pose if st.contact_pose is not None else st.pose_above
+        where = next(T for T in (st.contact_pose, st.down_pose, st.pose_above) if T is not None)
         pose = pose_over(where, st.plane.point, st.plane.normal, self.params.safe_height_m)
         mc, frame = self.backends.motion, self.backends.pad_frame
         return [lambda: mc.move_linear(pose, frame)]
 
     def finished(self) -> Status:
         try:
-            self.state.pad_down = False
+            self.state.pad_down, self.state.down_pose = False, None
         except NoDataAvailable:
             pass
         self.backends.recorder.event("retract", t=self.backends.clock.now())

@@ -45,6 +45,10 @@ class CableWork:
     segments: list[np.ndarray] = field(default_factory=list)
     # the other clusters' seen pixels in the world (every few pixels; other_cable)
     others_seen: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    # what the camera sees standing on the support, not cable, in the world: (N, 3) points
+    # and their heights above the plane (every few pixels; visual_clearance)
+    standing_seen: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    standing_heights: np.ndarray = field(default_factory=lambda: np.zeros(0))
     endpoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     reached: set[int] = field(default_factory=set)
     partner: dict[int, int] = field(default_factory=dict)  # endpoint -> endpoint across its gap
@@ -131,6 +135,7 @@ class ExplorationState:
     steps: int = 0
     target_point: np.ndarray | None = None
     pose_above: np.ndarray | None = None  # world_T_pad at the safe height over target_point
+    down_pose: np.ndarray | None = None  # where the pad is down from an earlier step, if it is
     pad_down: bool = False  # the pad may be below the safe height
     touched: bool = False
     contact_pose: np.ndarray | None = None  # world_T_pad where the descent stopped
@@ -158,7 +163,10 @@ class ExplorationState:
             self.reason = reason
 
     def begin_step(self, target_point: np.ndarray, pose_above: np.ndarray) -> None:
-        """A new exploration step toward ``target_point``: the last touch forgotten."""
+        """A new exploration step toward ``target_point``: the last touch forgotten (but
+        where the pad still is, when it is down: the next move rises from there)."""
+        if self.pad_down and self.contact_pose is not None:  # (else it has not moved since)
+            self.down_pose = self.contact_pose
         self.steps += 1
         self.target_point, self.pose_above = target_point, pose_above
         self.touched, self.decision = False, Decision.PENDING

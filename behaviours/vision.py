@@ -168,6 +168,21 @@ def _seen_cloud(frame: RGBDFrame, mask: np.ndarray) -> np.ndarray:
     return deprojection.to_world(pts_c, frame.camera_pose).reshape(-1, 3)
 
 
+def _standing_cloud(
+    frame: RGBDFrame, cable_mask: np.ndarray, plane: plane_fit.Plane, params
+) -> tuple[np.ndarray, np.ndarray]:
+    """The seen pixels that are not cable and stand higher above the plane than a lateral
+    move's clearance allows (``safe_height_m - clearance_margin_m``): boxes, raised
+    sheets. World points (N, 3) and their heights (N,)."""
+    pts_c, _ = deprojection.depth_to_camera_points(
+        frame.depth_m, np.asarray(frame.K, float), ~np.asarray(cable_mask, bool), step=_SEEN_STEP_PX
+    )
+    pts = deprojection.to_world(pts_c, frame.camera_pose).reshape(-1, 3)
+    h = (pts - plane.point) @ plane.normal
+    keep = h > params.safe_height_m - params.clearance_margin_m
+    return pts[keep], h[keep]
+
+
 class ClusterCables(Leaf):
     """Cable instances of the cable mask → one :class:`CableWork` per cluster.
 
@@ -205,6 +220,12 @@ class ClusterCables(Leaf):
             seen = [_seen_cloud(frame, c.mask) for c in cables]
             for i, c in enumerate(cables):
                 c.others_seen = np.vstack([s for k, s in enumerate(seen) if k != i])
+        if self.policy.uses("visual_clearance"):
+            standing, heights = _standing_cloud(
+                frame, self.get_input("cable_mask"), self.get_input("plane"), self.params
+            )
+            for c in cables:
+                c.standing_seen, c.standing_heights = standing, heights
         self.feedback_message = f"{len(cables)} clusters"
         self._set_output("cables", cables)
         return Status.SUCCESS
