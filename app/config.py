@@ -127,8 +127,8 @@ class Exploration(_Strict):
     crossing_min_balance: Annotated[float, Field(gt=0.0, le=1.0)] = 0.1
     crossing_min_raise_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.003
     other_cable_near_radii: Annotated[float, Field(gt=0.0, le=5.0)] = 0.5
-    clearance_radius_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.015
-    clearance_margin_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.005
+    clearance_radius_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.013
+    clearance_margin_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.002
     arrival_cone_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 60.0
     join_exclude_d_min: Annotated[float, Field(gt=0.0, le=20.0)] = 3.0
     # splice_order: a visual end facing a gap cut back to its registration probe

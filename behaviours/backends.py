@@ -177,8 +177,8 @@ class ExplorationParams:
     crossing_min_balance: float = 0.1  # crossing_step: column balance below = a corner clip
     crossing_min_raise_m: float = 0.003  # crossing_step: a stop this much higher = raised branch
     other_cable_near_radii: float = 0.5  # other_cable: felt this near another's seen body (radii)
-    clearance_radius_m: float = 0.015  # visual_clearance: the pad's reach across the plane
-    clearance_margin_m: float = 0.005  # visual_clearance: kept over what the camera sees standing
+    clearance_radius_m: float = 0.013  # visual_clearance: the pad face's half-length + 1 mm
+    clearance_margin_m: float = 0.002  # visual_clearance: kept over what the camera sees standing
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
     # splice_order: a visual end facing a gap cut back to its registration probe (metres)

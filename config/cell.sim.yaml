@@ -37,8 +37,8 @@ exploration:
   crossing_min_balance: 0.1        # crossing_step: column balance below this = a corner clip
   crossing_min_raise_m: 0.003      # crossing_step: a stop this much higher = the raised branch
   other_cable_near_radii: 0.5      # other_cable: felt within this of another's seen body = it
-  clearance_radius_m: 0.015        # visual_clearance: the pad's reach across the plane
-  clearance_margin_m: 0.005        # visual_clearance: kept over what the camera sees standing
+  clearance_radius_m: 0.013        # visual_clearance: the pad face's half-length + 1 mm
+  clearance_margin_m: 0.002        # visual_clearance: kept over what the camera sees standing
   arrival_cone_deg: 60             # directed_stop: arriving into an endpoint = within this
   join_exclude_d_min: 3.0          # join_stop: the start's own segment within 3 d_min ignored
   # splice_order: a visual end facing a gap is cut back to its registration probe's felt point
