@@ -39,8 +39,10 @@ IDEAS = (
     "visual_clearance",  # lateral moves clear what the camera sees standing; no touch on top of it
 )
 # Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
-# on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).
-DEFAULT_OFF = ("firm_press",)
+# on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy;
+# visual_clearance: random seeds 1000-1029, feelable completeness median 92.9 -> 91.7 %
+# (mean 89.9 -> 87.5 %) for 30 % fewer touches and 22 % less robot time, topology 11/30 both).
+DEFAULT_OFF = ("firm_press", "visual_clearance")
 
 
 @runtime_checkable

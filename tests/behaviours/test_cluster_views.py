@@ -62,7 +62,7 @@ def _pixels(frame: RGBDFrame, pts: np.ndarray) -> np.ndarray:
 
 
 def test_each_cable_sees_the_others_and_what_stands_on_the_support(tmp_path):
-    cables, frame = _clusters(tmp_path)
+    cables, frame = _clusters(tmp_path, enabled_ideas=("visual_clearance",))
     assert len(cables) == 2
     for me, other in ((cables[0], cables[1]), (cables[1], cables[0])):
         assert len(me.others_seen) > 500
@@ -78,7 +78,9 @@ def test_each_cable_sees_the_others_and_what_stands_on_the_support(tmp_path):
 
 
 def test_the_views_are_not_made_when_their_ideas_are_off(tmp_path):
-    cables, _ = _clusters(tmp_path, disabled_ideas=("other_cable", "visual_clearance"))
+    cables, _ = _clusters(tmp_path)  # visual_clearance is off by default
+    assert all(len(c.others_seen) > 0 and len(c.standing_seen) == 0 for c in cables)
+    cables, _ = _clusters(tmp_path, disabled_ideas=("other_cable",))
     assert all(len(c.others_seen) == 0 and len(c.standing_seen) == 0 for c in cables)
     cables, _ = _clusters(tmp_path, mode="paper")
     assert all(len(c.others_seen) == 0 and len(c.standing_seen) == 0 for c in cables)

@@ -50,27 +50,28 @@ def _lowest_pass_over(motion, xy: np.ndarray, radius_m: float) -> float:
 
 def test_no_touch_on_top_of_what_the_camera_sees_standing(tmp_path):
     box = _box_over_the_gap()
-    rec, motion = _explore_gap(tmp_path, box, 0.030)
+    rec, motion = _explore_gap(tmp_path, box, 0.030, enabled_ideas=("visual_clearance",))
     refused = [e for e in rec.kinds("skip_point") if "camera sees standing 30 mm" in e["reason"]]
     assert refused  # the steps over the box were refused before anything moved
     # no pose of the pad within the clearance radius of the box came below its top
     assert _lowest_pass_over(motion, box, 0.013) > 0.030
     # the ends beside the box are still explored: the walks felt the cable up to it
     assert len(rec.kinds("explore_end")) == 2
-    # switched off, the walk steps onto the box's place (here the fake cell has no box)
-    rec_off, motion_off = _explore_gap(tmp_path, box, 0.030, disabled_ideas=("visual_clearance",))
+    # off (the default), the walk steps onto the box's place (here the fake cell has no box)
+    rec_off, motion_off = _explore_gap(tmp_path, box, 0.030)
     assert not [e for e in rec_off.kinds("skip_point") if "camera sees" in e["reason"]]
     assert _lowest_pass_over(motion_off, box, 0.013) < 0.030
 
 
 def test_an_endpoints_first_move_comes_over_the_tallest_thing_seen(tmp_path):
     far = np.array([[0.9, 0.3]])  # far from the cable: no point is refused
-    rec, motion = _explore_gap(tmp_path, far, 0.080)
+    on = {"enabled_ideas": ("visual_clearance",)}
+    rec, motion = _explore_gap(tmp_path, far, 0.080, **on)
     first = [T for kind, T in motion.calls if kind == "move_linear"][0]
     assert abs(first[2, 3] - PLANE.point[2] - 0.082) < 1e-12  # 80 mm + the 2 mm margin
     assert not rec.kinds("skip_point")
     # lower than the transit height less the margin: the transit height as before
-    _rec, motion_low = _explore_gap(tmp_path, far, 0.030)
+    _rec, motion_low = _explore_gap(tmp_path, far, 0.030, **on)
     first_low = [T for kind, T in motion_low.calls if kind == "move_linear"][0]
     assert abs(first_low[2, 3] - PLANE.point[2] - 0.05) < 1e-12
 

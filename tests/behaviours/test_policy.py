@@ -86,7 +86,7 @@ def test_paper_uses_no_idea_and_descends_in_delta_z_steps():
 
 def test_every_default_idea_is_an_option_an_ablation_switches_off():
     full = policy_for(ExplorationParams())
-    assert full.ideas == frozenset(IDEAS) - {"firm_press"}
+    assert full.ideas == frozenset(IDEAS) - {"firm_press", "visual_clearance"}
     assert full.descent().guarded
     off = policy_for(ExplorationParams(disabled_ideas=("guarded_descent", "averaged_map")))
     assert not off.descent().guarded and not off.averages_map

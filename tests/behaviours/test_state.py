@@ -188,9 +188,10 @@ def test_ideas_switch_on_and_off():
     from behaviours.backends import IDEAS, ExplorationParams
 
     default = ExplorationParams()
-    assert all(default.uses(i) for i in IDEAS if i != "firm_press")
-    assert not default.uses("firm_press")  # measured not to pay: off unless enabled
-    assert ExplorationParams(enabled_ideas=("firm_press",)).uses("firm_press")
+    assert all(default.uses(i) for i in IDEAS if i not in ("firm_press", "visual_clearance"))
+    for idea in ("firm_press", "visual_clearance"):  # measured not to pay: off unless enabled
+        assert not default.uses(idea)
+        assert ExplorationParams(enabled_ideas=(idea,)).uses(idea)
     assert not ExplorationParams(disabled_ideas=("prediction",)).uses("prediction")
     assert not any(ExplorationParams(mode="paper").uses(i) for i in IDEAS)
     with pytest.raises(ValueError, match="unknown"):
