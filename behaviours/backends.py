@@ -36,10 +36,13 @@ IDEAS = (
     "probe_shift",  # the walk starts shifted by its registration probe's across-cable offset
     "pad_flip",  # a pose the arm cannot reach is tried again with the pad turned 180° about ẑ
     "other_cable",  # a contact on another cable's seen body is that cable, not this one going on
+    "visual_clearance",  # lateral moves clear what the camera sees standing; no touch on top of it
 )
 # Ideas the default mode leaves off unless ``enabled_ideas`` names them: measured not to pay
-# on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy).
-DEFAULT_OFF = ("firm_press",)
+# on the simulated cell (firm_press: cs2_occluded 72 touches vs 43 without, same accuracy;
+# visual_clearance: random seeds 1000-1029, feelable completeness median 92.9 -> 91.7 %
+# (mean 89.9 -> 87.5 %) for 30 % fewer touches and 22 % less robot time, topology 11/30 both).
+DEFAULT_OFF = ("firm_press", "visual_clearance")
 
 
 @runtime_checkable
@@ -176,6 +179,8 @@ class ExplorationParams:
     crossing_min_balance: float = 0.1  # crossing_step: column balance below = a corner clip
     crossing_min_raise_m: float = 0.003  # crossing_step: a stop this much higher = raised branch
     other_cable_near_radii: float = 0.5  # other_cable: felt this near another's seen body (radii)
+    clearance_radius_m: float = 0.013  # visual_clearance: the pad face's half-length + 1 mm
+    clearance_margin_m: float = 0.002  # visual_clearance: kept over what the camera sees standing
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
     # splice_order: a visual end facing a gap cut back to its registration probe (metres)
