@@ -18,9 +18,9 @@ from robot.interfaces import MotionHandle, MotionResult, MotionStatus, SensorUna
 class MoveAbove(MotionLeaf):
     """Go to the safe height over the exploration point, orientation R_d.
 
-    With ``visual_clearance`` (off by default: ``enabled_ideas``) the camera's view of what stands on the support
-    (``CableWork.standing_seen``: not cable, higher than the safe height less a margin)
-    shapes the move: a point within the pad's reach of it is refused as unreachable
+    With ``visual_clearance`` (off by default: ``enabled_ideas``) the camera's view of
+    what stands on the support (``CableWork.standing_seen``: not cable, higher than the
+    safe height less a margin) shapes the move: a point within the pad's reach of it is refused as unreachable
     before anything moves (the pad would land on top of it, or run into its side at the
     safe height), and an endpoint's first move comes over the tallest of it.
 
