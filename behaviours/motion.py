@@ -20,9 +20,10 @@ class MoveAbove(MotionLeaf):
 
     With ``visual_clearance`` (off by default: ``enabled_ideas``) the camera's view of
     what stands on the support (``CableWork.standing_seen``: not cable, higher than the
-    safe height less a margin) shapes the move: a point within the pad's reach of it is refused as unreachable
-    before anything moves (the pad would land on top of it, or run into its side at the
-    safe height), and an endpoint's first move comes over the tallest of it.
+    safe height less a margin) shapes the move: a point within the pad's reach of it is
+    refused as unreachable before anything moves (the pad would land on top of it, or run
+    into its side at the safe height), and an endpoint's first move comes over the
+    tallest of it.
 
     Every move is a straight line, so the pad never dips toward the plane (a
     joint-space move between two poses above the plane can): if the pad may
