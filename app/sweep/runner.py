@@ -69,6 +69,8 @@ def run_spec(
         raise SpecError(
             f"{out} already holds {len(have)} run(s): pass --resume to go on, or another --out"
         )
+    if resume:  # a row the killed sweep was writing: never whole, its run is done again
+        table.discard_partial()
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     try:

@@ -146,6 +146,20 @@ class ResultsTable:
                 os.unlink(tmp)
         return path
 
+    def discard_partial(self) -> list[Path]:
+        """Remove the hidden temporary files of rows that a killed sweep was writing.
+
+        A row exists only once renamed into place, so such a file is never a whole row;
+        ``--resume`` calls this before it goes on (the sweep that wrote them is dead).
+        Returns the paths removed.
+        """
+        if not self.folder.is_dir():
+            return []
+        partial = sorted(self.folder.glob(".*.tmp"))
+        for path in partial:
+            path.unlink(missing_ok=True)
+        return partial
+
     def keys(self) -> set[str]:
         """The run keys already in the table."""
         if not self.folder.is_dir():

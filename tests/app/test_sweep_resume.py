@@ -66,6 +66,10 @@ def test_sigkill_mid_sweep_then_resume_does_every_run_exactly_once(tmp_path: Pat
     proc.wait()
     before = table.keys()
     assert 3 <= len(before) < 8  # 2 arms x 2 scenes x 2 modes
+    # a kill in the middle of writing a row leaves its hidden temporary file (under load it
+    # happens by itself): planted here so that the case is tested every time
+    (out / "rows" / ".killed-mid-write.tmp").write_bytes(b"PAR1\x15\x04")
+    assert table.keys() == before  # never read as a row
     starts_before = (out / "starts.log").read_text().split()
 
     assert main(args) == 2  # without --resume a folder with rows is refused
