@@ -2,8 +2,9 @@
 
 ``DIR/rows/<run_key>.parquet`` holds one row, written to a hidden temporary file and
 renamed into place, so a sweep killed at any moment leaves only whole rows (a hidden
-``.tmp`` file is ignored by the reader). A run's key says what it computed, so
-``--resume`` skips the keys already present and does every run exactly once.
+``.tmp`` file is ignored by the reader and removed by ``--resume``). A run's key says
+what it computed, so ``--resume`` skips the keys already present and does every run
+exactly once.
 
 Every row has the spec (name, hash and the spec itself as JSON), the arm and its
 overrides, the configuration hash, the git commit, the seed, and every figure of the
