@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import py_trees
-from test_one_algorithm1 import FrameCamera
+from test_one_algorithm1 import VISION_TREE, FrameCamera
 
 from behaviours.backends import Backends, ExplorationParams
 from robot.clock import VirtualClock
@@ -17,21 +17,8 @@ from robot.sim.world import World
 from trees.builder import build_tree
 from trees.runner import run_tree
 
-TREE = """<?xml version="1.0" encoding="UTF-8"?>
-<root BTCPP_format="4" main_tree_to_execute="Vision">
-  <BehaviorTree ID="Vision">
-    <Sequence name="Vision">
-      <AcquireImage name="AcquireImage" frame="{frame}"/>
-      <Segment name="Segment" frame="{frame}" segmentation="{segmentation}"/>
-      <ProcessMasks name="ProcessMasks" segmentation="{segmentation}"
-                    support_mask="{support_mask}" cable_mask="{cable_mask}"/>
-      <FitPlane name="FitPlane" frame="{frame}" support_mask="{support_mask}" plane="{plane}"/>
-      <ClusterCables name="ClusterCables" frame="{frame}" cable_mask="{cable_mask}"
-                     plane="{plane}" cables="{cables}"/>
-    </Sequence>
-  </BehaviorTree>
-</root>
-"""
+# the vision leaves of test_one_algorithm1's tree, up to ClusterCables
+TREE = VISION_TREE.split("      <ForEachItem")[0] + "    </Sequence>\n  </BehaviorTree>\n</root>\n"
 
 
 def _clusters(tmp_path, **params) -> tuple[list, RGBDFrame]:
