@@ -6,16 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import py_trees
-from test_one_algorithm1 import VISION_TREE, FrameCamera
+from test_one_algorithm1 import VISION_TREE, run_vision_tree
 
-from behaviours.backends import Backends, ExplorationParams
-from robot.clock import VirtualClock
+from behaviours.backends import ExplorationParams
 from robot.interfaces import RGBDFrame
 from robot.sim.renderer import Renderer
 from robot.sim.scene import load_scene
 from robot.sim.world import World
-from trees.builder import build_tree
-from trees.runner import run_tree
 
 # the vision leaves of test_one_algorithm1's tree, up to ClusterCables
 TREE = VISION_TREE.split("      <ForEachItem")[0] + "    </Sequence>\n  </BehaviorTree>\n</root>\n"
@@ -26,18 +23,7 @@ def _clusters(tmp_path, **params) -> tuple[list, RGBDFrame]:
     pose = scene.camera.world_T_camera
     r = Renderer(World.from_scene(scene)).render(pose() if callable(pose) else pose)
     frame = RGBDFrame(r.rgb, r.depth_m, r.K, r.world_T_camera, 0.0)
-    path = tmp_path / "vision.xml"
-    path.write_text(TREE)
-    py_trees.blackboard.Blackboard.clear()
-    backends = Backends(
-        camera=FrameCamera(frame),
-        motion=None,
-        tactile=None,  # type: ignore[arg-type]
-        clock=VirtualClock(),
-        params=ExplorationParams(**params),
-    )
-    tree = build_tree(path, backends)
-    assert run_tree(tree, backends.clock, 0.02, max_ticks=50) == py_trees.common.Status.SUCCESS
+    run_vision_tree(TREE, frame, ExplorationParams(**params), tmp_path)
     return py_trees.blackboard.Blackboard.get("/cables"), frame
 
 

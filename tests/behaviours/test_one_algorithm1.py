@@ -73,22 +73,28 @@ def cs1_occluded_frame() -> RGBDFrame:
     return RGBDFrame(r.rgb, r.depth_m, r.K, r.world_T_camera, 0.0)
 
 
-def run_vision_leaves(frame: RGBDFrame, mode: str, tmp_path) -> tuple[list, object]:
+def run_vision_tree(xml: str, frame: RGBDFrame, params: ExplorationParams, tmp_path) -> None:
+    """Build ``xml`` with a camera returning ``frame`` and no arm or pad, run it to SUCCESS;
+    its outputs are on the blackboard."""
     from robot.clock import VirtualClock
 
     path = tmp_path / "vision.xml"
-    path.write_text(VISION_TREE)
+    path.write_text(xml)
     py_trees.blackboard.Blackboard.clear()
     backends = Backends(
         camera=FrameCamera(frame),
         motion=None,
         tactile=None,  # type: ignore[arg-type]
         clock=VirtualClock(),
-        params=ExplorationParams(mode=mode),
+        params=params,
     )
     tree = build_tree(path, backends)
     status = run_tree(tree, backends.clock, tick_period_s=0.02, max_ticks=200)
     assert status == py_trees.common.Status.SUCCESS
+
+
+def run_vision_leaves(frame: RGBDFrame, mode: str, tmp_path) -> tuple[list, object]:
+    run_vision_tree(VISION_TREE, frame, ExplorationParams(mode=mode), tmp_path)
     bb = py_trees.blackboard.Blackboard
     return bb.get("/cables"), bb.get("/plane")
 
