@@ -153,7 +153,7 @@ def test_an_unknown_scene_or_missing_file_is_named(tmp_path: Path) -> None:
         plan_jobs(spec, tmp_path, builtin=_builtin)
 
 
-@pytest.mark.parametrize(("name", "runs", "arms"), [("ablation", 170, 17), ("sensitivity", 60, 10)])
+@pytest.mark.parametrize(("name", "runs", "arms"), [("ablation", 578, 17), ("sensitivity", 60, 10)])
 def test_the_shipped_study_specs_plan_their_runs(
     tmp_path: Path, name: str, runs: int, arms: int
 ) -> None:
