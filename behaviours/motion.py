@@ -10,6 +10,7 @@ from py_trees.ports import NoDataAvailable, PortInformation
 
 from behaviours.explore_base import MotionLeaf, StateLeaf
 from behaviours.state import ExplorationState, FailureKind
+from perception import exploration as geo
 from perception import tactile
 from perception.walk import pose_over
 from robot.interfaces import MotionHandle, MotionResult, MotionStatus, SensorUnavailable
@@ -78,10 +79,8 @@ class MoveAbove(MotionLeaf):
         pts, heights = cable.standing_seen, cable.standing_heights
         if len(pts) == 0:
             return "", p.transit_height_m
-        n = plane.normal
-        away = pts - st.pose_above[:3, 3]
-        away -= np.outer(away @ n, n)
-        near = np.einsum("ij,ij->i", away, away) <= p.clearance_radius_m**2
+        away2 = geo.squared_distances_in_plane(pts, st.pose_above[:3, 3], plane.normal)
+        near = away2 <= p.clearance_radius_m**2
         if near.any():
             top = 1e3 * float(heights[near].max())
             return f"unreachable: on top of something the camera sees standing {top:.0f} mm", 0.0

@@ -290,10 +290,8 @@ class DefaultPolicy(ExplorationPolicy):
             or st.contact_height > p.obstacle_height_radii * r + p.obstacle_margin_m
         ):
             return None
-        n = st.plane.normal
-        d = others - self.contact_point(st)
-        d -= np.outer(d @ n, n)
-        dist = float(np.sqrt(np.min(np.einsum("ij,ij->i", d, d))))
+        near2 = geo.squared_distances_in_plane(others, self.contact_point(st), st.plane.normal)
+        dist = float(np.sqrt(np.min(near2)))
         if dist > p.other_cable_near_radii * r:
             return None
         return Verdict(

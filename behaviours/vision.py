@@ -174,10 +174,7 @@ def _standing_cloud(
     """The seen pixels that are not cable and stand higher above the plane than a lateral
     move's clearance allows (``safe_height_m - clearance_margin_m``): boxes, raised
     sheets. World points (N, 3) and their heights (N,)."""
-    pts_c, _ = deprojection.depth_to_camera_points(
-        frame.depth_m, np.asarray(frame.K, float), ~np.asarray(cable_mask, bool), step=_SEEN_STEP_PX
-    )
-    pts = deprojection.to_world(pts_c, frame.camera_pose).reshape(-1, 3)
+    pts = _seen_cloud(frame, ~np.asarray(cable_mask, bool))
     h = (pts - plane.point) @ plane.normal
     keep = h > params.safe_height_m - params.clearance_margin_m
     return pts[keep], h[keep]

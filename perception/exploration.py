@@ -60,6 +60,16 @@ def _in_plane(direction: np.ndarray, z_hat: np.ndarray) -> np.ndarray:
     return direction - float(direction @ z_hat) * z_hat
 
 
+def squared_distances_in_plane(
+    points: np.ndarray, point: np.ndarray, z_hat: np.ndarray
+) -> np.ndarray:
+    """Squared distances (N,) from ``point`` to each of ``points`` (N, 3), measured in the
+    plane of the unit normal ``z_hat`` (the heights above it ignored)."""
+    d = np.asarray(points, float) - point
+    d -= np.outer(d @ z_hat, z_hat)
+    return np.einsum("ij,ij->i", d, d)
+
+
 def rotation_z(theta: float) -> np.ndarray:
     """The elementary rotation R_z(θ) (3 × 3)."""
     c, s = math.cos(theta), math.sin(theta)

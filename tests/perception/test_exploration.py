@@ -15,6 +15,7 @@ from perception.exploration import (
     predict_direction,
     project_on_plane,
     rotate_about_normal,
+    squared_distances_in_plane,
     tactile_point_to_world,
     within,
 )
@@ -172,3 +173,16 @@ def test_prediction_rejects_short_history():
         predict_direction(np.zeros((1, 3)), Z)
     with pytest.raises(ValueError, match="distinct"):
         predict_direction(np.zeros((3, 3)), Z)
+
+
+def test_squared_distances_in_plane_ignore_the_height_above_a_tilted_plane():
+    n = _tilted_normal()
+    u = np.cross(n, [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    point = np.array([0.4, -0.1, 0.1])
+    # 3 mm along the plane and 20 mm / -5 mm / 0 mm off it
+    pts = point + 0.003 * u + np.outer([0.02, -0.005, 0.0], n)
+    d2 = squared_distances_in_plane(pts, point, n)
+    assert d2.shape == (3,)
+    assert np.allclose(np.sqrt(d2), 0.003, atol=1e-12)
+    assert squared_distances_in_plane(np.zeros((0, 3)), point, n).shape == (0,)
