@@ -55,7 +55,7 @@ class _Branch:
 
     @functools.cached_property
     def length(self) -> float:
-        """Arc length (px) of the path: :func:`_path_length`, from the steps measured once."""
+        """Arc length (px) of the path: the sum of its steps, measured once."""
         return float(self.steps.sum()) if self.path.shape[0] >= 2 else 0.0
 
     def end_pose(self, end: int, direction_px: float) -> _Pose:
@@ -412,12 +412,6 @@ def _steps_of_paths(paths: list[np.ndarray]) -> list[np.ndarray]:
     steps = _SQRT_OF_INT[sq]
     starts = ends - sizes
     return [steps[a : b - 1] for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]
-
-
-def _path_length(path: np.ndarray) -> float:
-    if path.shape[0] < 2:
-        return 0.0
-    return float(_step_lengths(path).sum())
 
 
 def _end_pose(

@@ -170,7 +170,7 @@ def test_remove_small_components_takes_a_0_1_mask_too():
 def test_step_lengths_and_end_pose_are_the_float_computation():
     """Integer paths read their step lengths from a table: the same floats as
     ``norm(diff(path.astype(float)))``, and the same end poses."""
-    from perception.skeleton_graph import _end_pose, _path_length, _step_lengths
+    from perception.skeleton_graph import _Branch, _end_pose, _step_lengths
 
     rng = np.random.default_rng(3)
     steps = rng.integers(-1, 2, size=(400, 2))
@@ -178,7 +178,7 @@ def test_step_lengths_and_end_pose_are_the_float_computation():
     path = np.cumsum(steps, axis=0) + 500
     want = np.linalg.norm(np.diff(path.astype(float), axis=0), axis=1)
     assert np.array_equal(_step_lengths(path), want)
-    assert _path_length(path) == float(want.sum())
+    assert _Branch(path, [-1, -1], _step_lengths(path)).length == float(want.sum())
     far = path.copy()
     far[200:] += 7  # a 7 px jump: the float computation
     assert np.array_equal(_step_lengths(far), np.linalg.norm(np.diff(far * 1.0, axis=0), axis=1))
