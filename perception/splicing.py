@@ -74,8 +74,22 @@ def repair_partners(partner: dict[int, int], j: int, k: int) -> None:
         partner[old_j], partner[old_k] = old_k, old_j
 
 
+def _heads_on(end_a: np.ndarray, tail_a: list[np.ndarray], end_b: np.ndarray) -> bool:
+    """Whether a walk from ``end_a`` through ``tail_a`` was still heading toward ``end_b``
+    when it stopped (its last steps, up to three, point within 90 degrees of where the
+    other side ends): a walk turned away had left the cable or taken another."""
+    if not tail_a:
+        return True
+    path = [np.asarray(end_a, dtype=float), *tail_a]
+    heading = path[-1] - path[max(0, len(path) - 4)]
+    return float(heading @ (np.asarray(end_b, dtype=float) - path[-1])) > 0.0
+
+
 def _links(
-    walks: Iterable[Walk], true_ends: set[int], partner: Mapping[int, int]
+    walks: Iterable[Walk],
+    true_ends: set[int],
+    partner: Mapping[int, int],
+    endpoints: np.ndarray,
 ) -> tuple[dict[int, tuple[int, list[np.ndarray]]], dict[int, list[np.ndarray]], dict[int, int]]:
     link: dict[int, tuple[int, list[np.ndarray]]] = {}
     tails: dict[int, list[np.ndarray]] = {}
@@ -85,11 +99,18 @@ def _links(
             link[k] = (j, list(pts)[::-1])
         elif k is None and pts and j in true_ends:
             tails[j] = list(pts)
-    gap_from: dict[int, int] = {}  # endpoint -> endpoint across a bare gap
+    gap_from: dict[int, int] = {}  # endpoint -> endpoint across a gap it did not feel into
     for a, b in partner.items():
         if a not in link and b not in link and a != b:
-            link[a], link[b] = (b, []), (a, [])
-            gap_from[a], gap_from[b] = b, a
+            # the walks into the gap that stopped short still felt the cable: the gap joins
+            # a's felt points, then b's backwards (the spline bridges what is left between),
+            # when both were still heading toward each other's last point
+            ta, tb = tails.pop(a, []), tails.pop(b, [])
+            a_end, b_end = (ta or [endpoints[a]])[-1], (tb or [endpoints[b]])[-1]
+            if not (_heads_on(endpoints[a], ta, b_end) and _heads_on(endpoints[b], tb, a_end)):
+                ta, tb = [], []
+            link[a], link[b] = (b, ta + tb[::-1]), (a, tb + ta[::-1])
+            gap_from.update({e: o for e, o, t in ((a, b, ta), (b, a, tb)) if not t})
     return link, tails, gap_from
 
 
@@ -107,7 +128,9 @@ def splice_walks(
     A walk from endpoint j that reached endpoint k joins j to k through its
     felt points; a walk that found a true end (``true_ends``) extends its
     endpoint by its points; a gap nobody bridged still joins its two endpoints
-    (``partner``), left for the spline to bridge. Walking this graph from an end
+    (``partner``) through the points of such walks into it from either side (when
+    they still headed toward each other, :func:`_heads_on`), left for the spline to
+    bridge. Walking this graph from an end
     gives one chain through every segment. None when the graph is not one open
     chain through all segments (then re-sort instead).
 
@@ -118,7 +141,7 @@ def splice_walks(
     if ordering is None or not ordering.segments:
         return None
     segments = ordering.segments
-    link, tails, gap_from = _links(walks, true_ends, partner)
+    link, tails, gap_from = _links(walks, true_ends, partner, np.asarray(ordering.endpoints))
     starts = [e for e in range(2 * len(segments)) if e not in link]
     if len(starts) != 2:
         return None

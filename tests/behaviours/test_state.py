@@ -73,6 +73,45 @@ def test_splice_follows_the_walks_through_the_gap_and_extends_true_ends():
     assert np.isclose(np.max(x), 0.16)
 
 
+def test_a_gap_keeps_what_the_walks_into_it_felt_when_they_stopped_short():
+    # each side walked into the gap and found "a true end" (under a box, say) before the
+    # other side: the felt points are still the cable, between the two segments in order
+    c, o = two_segment_cable()
+    endpoint_tasks(c, o)
+    a, b = o.gaps[0].endpoints
+    if o.endpoints[a][0] > o.endpoints[b][0]:
+        a, b = b, a  # a: the end at x = 0.05, b: the end at x = 0.09
+    c.walks = [
+        (a, None, [np.array([0.06, 0.001, 0.0]), np.array([0.065, 0.002, 0.0])]),
+        (b, None, [np.array([0.08, 0.001, 0.0])]),
+    ]
+    c.true_ends = {a, b}
+    for bridge in (False, True):
+        chain = splice_walks(c, bridge=bridge)
+        x = chain[:, 0]
+        assert np.all(np.diff(x) > 0) or np.all(np.diff(x) < 0)  # one monotone pass
+        for felt in (0.06, 0.065, 0.08):
+            assert np.sum(np.isclose(x, felt)) == 1  # each felt point once
+        assert np.max(np.diff(np.sort(x))) <= 0.015 + 1e-9  # the gap left is 15 mm, not 40
+    # only one side walked: its points, then the bare rest of the gap
+    walk_a = c.walks[0]
+    c.walks, c.true_ends = [walk_a], {a}
+    chain = splice_walks(c)
+    assert np.sum(np.isclose(chain[:, 0], 0.065)) == 1
+    assert len(chain) == sum(len(s) for s in o.segments) + 2
+    # a walk that had turned back (onto another cable, off the cable) when it stopped:
+    # the gap stays bare, both sides' points left out
+    back = (
+        b,
+        None,
+        [np.array([0.085, 0.0, 0.0]), np.array([0.085, 0.01, 0.0]), np.array([0.095, 0.02, 0.0])],
+    )
+    c.walks, c.true_ends = [walk_a, back], {a, b}
+    chain = splice_walks(c)
+    assert len(chain) == sum(len(s) for s in o.segments)
+    assert not np.any(np.isclose(chain[:, 0], 0.065))
+
+
 def test_splice_drops_the_visual_ends_a_walk_crossed():
     c, o = two_segment_cable()
     endpoint_tasks(c, o)
