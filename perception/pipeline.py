@@ -487,10 +487,13 @@ def image_to_point_cloud(
 
     ``paper``: every skeleton pixel with its depth (the ray ∩ the plane where
     depth is missing). ``default``: each traced chain's pixels, their rays
-    intersected with the plane lifted by the cable diameter (the cable's top,
-    insensitive to depth noise) and, where the pass lies over a cable, by the
-    lift the depth shows (:func:`perception.deprojection.crossing_lift`);
-    chains with fewer than two points are dropped.
+    intersected with the plane lifted to the cable's axis (one radius; the ray
+    through the middle of a round cable's silhouette passes through its axis
+    at any viewing angle, while the ray's point at the top's height lies r·tan α
+    short of it, 1.4 mm at the support's edge) and, where the pass lies over a
+    cable, by the lift the depth shows (:func:`perception.deprojection.crossing_lift`),
+    then raised one radius along ẑ to the cable's top (insensitive to depth
+    noise); chains with fewer than two points are dropped.
     """
     if p.mode == "paper":
         pix = skeleton_pixels(skel)
@@ -507,9 +510,9 @@ def image_to_point_cloud(
             pose,
             plane,
             use_depth=False,
-            plane_offset_m=2.0 * radius + lift,
+            plane_offset_m=radius + lift,
         )
-        q = dep.points[np.isfinite(dep.points).all(axis=1)]
+        q = dep.points[np.isfinite(dep.points).all(axis=1)] + radius * plane.normal
         if len(q) >= 2:
             chains.append(q)
     return StageCloud.of_chains(chains)
