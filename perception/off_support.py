@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from perception.deprojection import deproject_pixels, valid_depth
+from perception.pixels import as_uint8, bounding_box, nonzero_rc
 from perception.plane import Plane
 
 
@@ -42,13 +43,20 @@ def drop_off_support(
     pieces = []  # (mask index, label image offset, piece, width px, height m, distance m)
     for i, m in enumerate(masks):
         m = np.asarray(m, dtype=bool)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m.astype(np.uint8), connectivity=8)
+        box = bounding_box(m)
+        if box is None:
+            continue
+        r0, c0, r1, c1 = box  # the pieces of the mask's bounding box: those of the mask
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            as_uint8(m[r0 : r1 + 1, c0 : c1 + 1]), connectivity=8
+        )
         for c in range(1, n):
             x, y, w, h, area = stats[c]
             piece = labels[y : y + h, x : x + w] == c
+            y, x = y + r0, x + c0
             inside = cv2.distanceTransform(np.pad(piece, 1).astype(np.uint8), cv2.DIST_L2, 5)
             width_px = 2.0 * float(inside.max())
-            vv, uu = np.nonzero(piece)
+            vv, uu = nonzero_rc(piece)
             step = max(1, vv.size // 1000)  # the median of 1000 pixels is enough
             vv, uu = vv[::step] + y, uu[::step] + x
             ok = valid_depth(depth[vv, uu])
