@@ -18,6 +18,8 @@ import cv2
 import hdbscan
 import numpy as np
 
+from perception.pixels import dilate_mask
+
 
 @dataclass(frozen=True)
 class Clusters:
@@ -236,7 +238,7 @@ def merge_embedded(
         if bw and bh:
             r = k.shape[0] // 2
             box = np.s_[max(0, y - r) : y + bh + r, max(0, x - r) : x + bw + r]
-            out[box] = cv2.dilate(m8[box], k) > 0
+            out[box] = dilate_mask(m8[box], k) > 0
         return out
 
     near = [dilated(m, k_width) for m in sub]

@@ -55,3 +55,53 @@ def as_uint8(mask: np.ndarray) -> np.ndarray:
     if mask.dtype == bool:
         return np.ascontiguousarray(mask).view(np.uint8)
     return np.ascontiguousarray(mask, dtype=np.uint8)
+
+
+def centred_rectangles(kernel: np.ndarray) -> list[tuple[int, int]] | None:
+    """A structuring element as the union of centred rectangles (width, height), widest
+    first, or None when it is not one: each row a run centred on the anchor column, the
+    rows symmetric about the centre row and no wider away from it (an ellipse's or a
+    disc's, ``cv2.getStructuringElement(cv2.MORPH_ELLIPSE, ...)``)."""
+    k = np.asarray(kernel) != 0
+    if k.ndim != 2 or k.shape[0] % 2 == 0 or k.shape[1] % 2 == 0:
+        return None
+    ry, rx = k.shape[0] // 2, k.shape[1] // 2
+    half = np.full(k.shape[0], -1)
+    for i, row in enumerate(k):
+        cols = np.flatnonzero(row)
+        if cols.size:
+            h = rx - int(cols[0])
+            if h < 0 or cols.size != 2 * h + 1 or int(cols[-1]) != rx + h:
+                return None
+            half[i] = h
+    lower = half[ry:]
+    if not np.array_equal(half, half[::-1]) or lower[0] < 0 or np.any(np.diff(lower) > 0):
+        return None
+    return [
+        (2 * int(h) + 1, 2 * int(np.flatnonzero(lower >= h)[-1]) + 1)
+        for h in np.unique(lower[lower >= 0])[::-1]
+    ]
+
+
+def dilate_mask(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """``cv2.dilate(mask, kernel)`` of a uint8 mask, the very same image: a kernel made of
+    centred rectangles (:func:`centred_rectangles`: an ellipse's) dilates as the union of
+    the dilations by each rectangle, nested (rows of increasing width, then columns of
+    increasing height: ``V1(H1 | V2(H2 | ...))``, 1-D passes of the kernel's extent
+    only, not of its every pixel); other kernels by ``cv2.dilate`` itself."""
+    rects = centred_rectangles(kernel)
+    if rects is None or len(rects) < 2:
+        return cv2.dilate(mask, kernel)
+    widths = [w for w, _ in rects]
+    heights = [h for _, h in rects]
+    rows = [cv2.dilate(mask, np.ones((1, widths[-1]), np.uint8))]  # the narrowest first
+    for k in range(len(rects) - 2, -1, -1):
+        step = widths[k] - widths[k + 1] + 1
+        rows.append(cv2.dilate(rows[-1], np.ones((1, step), np.uint8)))
+    rows.reverse()  # rows[k]: the rows dilated by widths[k]
+    acc = rows[-1]
+    for k in range(len(rects) - 2, -1, -1):
+        acc = cv2.max(
+            cv2.dilate(acc, np.ones((heights[k + 1] - heights[k] + 1, 1), np.uint8)), rows[k]
+        )
+    return cv2.dilate(acc, np.ones((heights[0], 1), np.uint8))

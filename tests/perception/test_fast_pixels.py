@@ -366,3 +366,30 @@ def test_shortcut_is_the_pixel_by_pixel_walk(seed):
         assert got.dtype == want.dtype and np.array_equal(got, want)
         shrunk += got.shape[0] < path.shape[0]
     assert shrunk >= 5  # corners were cut
+
+
+@pytest.mark.parametrize("diameter", [3, 5, 9, 21, 27, 35, 41])
+@pytest.mark.parametrize("density", [0.0, 0.002, 0.05, 1.0])
+def test_dilate_mask_is_cv2_dilate(diameter, density):
+    """An ellipse's dilation as nested 1-D passes (its centred rectangles) is OpenCV's,
+    to the pixel, the image's edges included; other kernels go to OpenCV as they are."""
+    from perception.pixels import centred_rectangles, dilate_mask
+
+    rng = np.random.default_rng(diameter * 10 + int(1e3 * density))
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (diameter, diameter))
+    assert centred_rectangles(disk) is not None
+    for shape in ((1, 1), (7, 50), (60, 9), (97, 131)):
+        m = (rng.random(shape) < density).astype(np.uint8)
+        m[rng.integers(0, shape[0]), 0] = density > 0  # a pixel on the edge
+        for kernel in (disk, np.ones((3, diameter), np.uint8)):
+            got = dilate_mask(m, kernel)
+            assert got.dtype == np.uint8 and np.array_equal(got, cv2.dilate(m, kernel))
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (diameter, diameter))
+    assert centred_rectangles(cross) == [(diameter, 1), (1, diameter)]
+    ring = disk.copy()
+    ring[diameter // 2, diameter // 2] = 0  # no union of centred rectangles
+    m = (rng.random((40, 40)) < 0.05).astype(np.uint8)
+    for kernel in (cross, ring):
+        assert np.array_equal(dilate_mask(m, kernel), cv2.dilate(m, kernel))
+    assert centred_rectangles(ring) is None
+    assert centred_rectangles(np.ones((4, 5), np.uint8)) is None
