@@ -35,8 +35,6 @@ from perception.pixels import nonzero_rc
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
-_SQUARES = np.arange(256, dtype=np.float32) ** 2
-
 
 def _median_u8(values: np.ndarray) -> np.ndarray:
     """``np.median(values, axis=0)`` of (N, C) uint8 values (float64, the mean of the two
@@ -48,6 +46,14 @@ def _median_u8(values: np.ndarray) -> np.ndarray:
         lo = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
         hi = int(np.searchsorted(cum, n // 2, side="right"))
         out[c] = (lo + hi) / 2
+    return out
+
+
+def _filled(values: np.ndarray, valid: np.ndarray, fill: float) -> np.ndarray:
+    """``np.where(valid, values, fill)`` of a float32 image (float32, contiguous): a copy
+    with ``fill`` written where not valid, the same values for half the time."""
+    out = np.array(values, dtype=np.float32)
+    out[~valid] = fill
     return out
 
 
@@ -94,7 +100,7 @@ class ClassicalSegmenter:
         valid = valid_depth(depth)
         if not valid.any():
             raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
-        depth_f = cv2.medianBlur(np.where(valid, depth, 0).astype(np.float32, copy=False), 5)
+        depth_f = cv2.medianBlur(_filled(depth, valid, 0.0), 5)
         valid_f = valid & (depth_f > 0)
 
         pts, _ = depth_to_camera_points(depth_f, K, valid_f, self.cloud_step_px)
@@ -155,7 +161,7 @@ class ClassicalSegmenter:
             labels=[],
             extra={
                 "plane_camera": plane,
-                "height_m": np.where(valid_f, height, np.nan),
+                "height_m": _filled(height, valid_f, np.nan),
                 "height_threshold_m": h_thr,
                 "delta_e_threshold": c_thr,
                 "depth_sigma_m": sigma,
@@ -217,11 +223,11 @@ class ClassicalSegmenter:
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
         r = np.round(np.asarray(ref, dtype=np.float64))
-        # one lookup per channel: the square of |v - r| for each 8-bit value v (exact in
-        # float32), then the channels summed
-        v = np.arange(256, dtype=np.float64)
-        table = np.stack([_SQUARES[np.abs(v - r[c]).astype(np.intp)] for c in range(3)], axis=1)
-        return cv2.transform(cv2.LUT(lab, table.reshape(1, 256, 3)), np.ones((1, 3), np.float32))
+        # |v - r| per channel (8-bit, exact), its square in float32 (exact), then the
+        # channels summed: cheaper than a 3-channel lookup table of the squares
+        diff = cv2.absdiff(np.asarray(lab, dtype=np.uint8), np.append(r[:3], 0.0))  # a Scalar
+        squares = cv2.multiply(diff, diff, dtype=cv2.CV_32F)
+        return cv2.transform(squares, np.ones((1, 3), np.float32))
 
     @staticmethod
     def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:

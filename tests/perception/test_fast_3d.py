@@ -12,7 +12,7 @@ from synth_scenes import curve_px, make_scene
 
 from perception.deprojection import _row_nanmedian
 from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
-from perception.segment_classical import _median_u8
+from perception.segment_classical import _filled, _median_u8
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -65,3 +65,17 @@ def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
     assert {"clustering", "skeleton", "trace_skeleton", "to_point_cloud", "endpoints"} <= set(t)
     assert all(v >= 0 for v in t.values())
     assert sum(t.values()) <= whole_ms  # stages nested in "clustering" are not counted twice
+
+
+def test_filled_is_np_where():
+    """Invalid pixels filled by a masked write are np.where's image, dtype included."""
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(31, 47)).astype(np.float32)
+    values[rng.random(values.shape) < 0.1] = np.nan
+    valid = np.isfinite(values) & (values > 0)
+    for fill in (0.0, np.nan):
+        want = np.where(valid, values, fill)
+        got = _filled(values, valid, fill)
+        assert got.dtype == want.dtype == np.float32
+        assert np.array_equal(got, want, equal_nan=True)
+        assert got is not values
