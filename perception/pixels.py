@@ -9,6 +9,8 @@ same (rows, cols), in the same row-major order, from the flat indices.
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
@@ -66,16 +68,17 @@ def centred_rectangles(kernel: np.ndarray) -> list[tuple[int, int]] | None:
     if k.ndim != 2 or k.shape[0] % 2 == 0 or k.shape[1] % 2 == 0:
         return None
     ry, rx = k.shape[0] // 2, k.shape[1] // 2
-    half = np.full(k.shape[0], -1)
-    for i, row in enumerate(k):
-        cols = np.flatnonzero(row)
-        if cols.size:
-            h = rx - int(cols[0])
-            if h < 0 or cols.size != 2 * h + 1 or int(cols[-1]) != rx + h:
-                return None
-            half[i] = h
+    count = k.sum(axis=1)
+    half = np.where(count > 0, rx - np.argmax(k, axis=1), -1)  # each row's reach left
+    right = np.where(count > 0, k.shape[1] - 1 - np.argmax(k[:, ::-1], axis=1), rx - 1)
     lower = half[ry:]
-    if not np.array_equal(half, half[::-1]) or lower[0] < 0 or np.any(np.diff(lower) > 0):
+    if (
+        np.any(count != np.where(count > 0, 2 * half + 1, 0))
+        or np.any(right != rx + half)
+        or not np.array_equal(half, half[::-1])
+        or lower[0] < 0
+        or np.any(np.diff(lower) > 0)
+    ):
         return None
     return [
         (2 * int(h) + 1, 2 * int(np.flatnonzero(lower >= h)[-1]) + 1)
@@ -88,8 +91,10 @@ def dilate_mask(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     centred rectangles (:func:`centred_rectangles`: an ellipse's) dilates as the union of
     the dilations by each rectangle, nested (rows of increasing width, then columns of
     increasing height: ``V1(H1 | V2(H2 | ...))``, 1-D passes of the kernel's extent
-    only, not of its every pixel); other kernels by ``cv2.dilate`` itself."""
-    rects = centred_rectangles(kernel)
+    only, not of its every pixel: cheaper from about 15 px across); smaller or other
+    kernels by ``cv2.dilate`` itself."""
+    k8 = np.ascontiguousarray(kernel, dtype=np.uint8)
+    rects = _rectangles_of(k8.shape, k8.tobytes()) if min(k8.shape) >= 15 else None
     if rects is None or len(rects) < 2:
         return cv2.dilate(mask, kernel)
     widths = [w for w, _ in rects]
@@ -105,3 +110,10 @@ def dilate_mask(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
             cv2.dilate(acc, np.ones((heights[k + 1] - heights[k] + 1, 1), np.uint8)), rows[k]
         )
     return cv2.dilate(acc, np.ones((heights[0], 1), np.uint8))
+
+
+@functools.lru_cache(maxsize=64)
+def _rectangles_of(shape: tuple[int, ...], kernel: bytes) -> list[tuple[int, int]] | None:
+    """:func:`centred_rectangles` of a uint8 kernel given by its shape and bytes (the
+    few kernels a run uses, worked out once)."""
+    return centred_rectangles(np.frombuffer(kernel, np.uint8).reshape(shape))

@@ -378,10 +378,13 @@ def test_dilate_mask_is_cv2_dilate(diameter, density):
     rng = np.random.default_rng(diameter * 10 + int(1e3 * density))
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (diameter, diameter))
     assert centred_rectangles(disk) is not None
+    assert centred_rectangles(np.pad(disk, 4)) == centred_rectangles(disk)
+    padded = np.pad(disk, 4)  # empty rows and columns around it
+    wide = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (diameter + 10, diameter))
     for shape in ((1, 1), (7, 50), (60, 9), (97, 131)):
         m = (rng.random(shape) < density).astype(np.uint8)
         m[rng.integers(0, shape[0]), 0] = density > 0  # a pixel on the edge
-        for kernel in (disk, np.ones((3, diameter), np.uint8)):
+        for kernel in (disk, padded, wide, np.ones((3, diameter), np.uint8)):
             got = dilate_mask(m, kernel)
             assert got.dtype == np.uint8 and np.array_equal(got, cv2.dilate(m, kernel))
     cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (diameter, diameter))
