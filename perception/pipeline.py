@@ -360,9 +360,11 @@ def _split_by_cables(
         skel = skeletonize(mask)
     with timer.stage("to_point_cloud"):
         radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
-    stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer)
+    with timer.stage("trace_skeleton"):
+        half_width_px = radius_px(mask, skel)  # the trace's, and the split's below
+    stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer, half_width_px)
     o = stages.ordering
-    r_px = max(1.0, radius_px(mask, skel))
+    r_px = max(1.0, half_width_px)
     curves = [
         c
         for k in range(len(o.chains))
@@ -467,10 +469,16 @@ class StageCloud:
         return cls(np.vstack(chains) if chains else np.zeros((0, 3)), chains)
 
 
-def skeleton_trace(mask: np.ndarray, skel: np.ndarray, p: VisualParams) -> SkeletonTrace | None:
+def skeleton_trace(
+    mask: np.ndarray, skel: np.ndarray, p: VisualParams, half_width_px: float | None = None
+) -> SkeletonTrace | None:
     """``default``: the skeleton traced into ordered pixel chains through crossings
-    (:func:`perception.skeleton_graph.trace_skeleton`); ``paper``: None (no tracing)."""
-    return None if p.mode == "paper" else trace_skeleton(skel, radius_px(mask, skel))
+    (:func:`perception.skeleton_graph.trace_skeleton`); ``paper``: None (no tracing).
+    ``half_width_px``: the mask's :func:`~perception.skeleton.radius_px` on this
+    skeleton, when the caller has it (else worked out here)."""
+    if p.mode == "paper":
+        return None
+    return trace_skeleton(skel, radius_px(mask, skel) if half_width_px is None else half_width_px)
 
 
 def image_to_point_cloud(
@@ -558,12 +566,14 @@ def cluster_stages(
     radius: float,
     p: VisualParams,
     timer: _Timer | None = None,
+    half_width_px: float | None = None,
 ) -> ClusterResult:
     """One cluster's stages after the skeleton, in the tree's order: trace (default)
-    → P_skeleton → P_down → P_proj → the first sort."""
+    → P_skeleton → P_down → P_proj → the first sort (``half_width_px``: as
+    :func:`skeleton_trace` takes it)."""
     timer = timer or _Timer()
     with timer.stage("trace_skeleton"):
-        trace = skeleton_trace(mask, skel, p)
+        trace = skeleton_trace(mask, skel, p, half_width_px)
     with timer.stage("to_point_cloud"):
         p_skel = image_to_point_cloud(skel, trace, depth_m, K, pose, plane, radius, p)
     with timer.stage("downsample_filter"):
