@@ -18,7 +18,7 @@ import cv2
 import hdbscan
 import numpy as np
 
-from perception.pixels import dilate_mask
+from perception.pixels import components_with_stats, dilate_mask
 
 
 @dataclass(frozen=True)
@@ -336,9 +336,7 @@ def give_blended_seams(
     for k, m in enumerate(sub):
         m8 = m.astype(np.uint8)
         thin = m & ~(cv2.morphologyEx(m8, cv2.MORPH_OPEN, k_open) > 0)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            thin.astype(np.uint8), connectivity=8
-        )
+        n, labels, stats = components_with_stats(thin)
         for c in range(1, n):  # each piece within its bounding box
             bx, by, bw, bh = (int(v) for v in stats[c, :4])
             box = np.s_[by : by + bh, bx : bx + bw]
@@ -402,9 +400,7 @@ def give_edge_slivers(
         body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
         _, parts = cv2.connectedComponents(m.astype(np.uint8), connectivity=8)
         part_px = np.bincount(parts.ravel())
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            (m & ~body).astype(np.uint8), connectivity=8
-        )
+        n, labels, stats = components_with_stats(m & ~body)
         for c in range(1, n):
             x, y, w, h, size = stats[c]
             win = (slice(y, y + h), slice(x, x + w))  # the piece's box (near: within it)

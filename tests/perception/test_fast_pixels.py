@@ -396,3 +396,24 @@ def test_dilate_mask_is_cv2_dilate(diameter, density):
         assert np.array_equal(dilate_mask(m, kernel), cv2.dilate(m, kernel))
     assert centred_rectangles(ring) is None
     assert centred_rectangles(np.ones((4, 5), np.uint8)) is None
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 40), (33, 1), (64, 48), (131, 97)])
+@pytest.mark.parametrize("density", [0.0, 0.001, 0.01, 0.05, 0.3, 1.0])
+def test_components_with_stats_are_opencvs(shape, density):
+    """The labels and stats of a sparse mask, worked out from its set pixels, are
+    OpenCV's (background row included); dense masks get OpenCV's own."""
+    from perception.pixels import components_with_stats
+
+    rng = np.random.default_rng(shape[0] * 7 + int(1e3 * density))
+    m = rng.random(shape) < density
+    if density >= 0.05:
+        m = cv2.dilate(m.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0  # pieces
+    for image in (m, m.astype(np.uint8), m[:, ::-1]):
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            np.ascontiguousarray(image, dtype=np.uint8), connectivity=8
+        )
+        got = components_with_stats(image)
+        assert got[0] == n
+        assert got[1].dtype == labels.dtype and np.array_equal(got[1], labels)
+        assert got[2].dtype == stats.dtype and np.array_equal(got[2], stats)
