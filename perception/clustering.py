@@ -173,7 +173,7 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
         if bw == 0 or bh == 0:
             continue
         crop = masks[i][oy : oy + bh, ox : ox + bw].astype(np.uint8)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
+        n, labels, stats = components_with_stats(crop)
         if n > 1 and stats[1:, [cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT]].max() >= max_extent_px:
             continue
         full = np.zeros(masks[i].shape, np.int32)

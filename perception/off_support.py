@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from perception.deprojection import deproject_pixels, valid_depth
-from perception.pixels import as_uint8, bounding_box, nonzero_rc
+from perception.pixels import bounding_box, components_with_stats, nonzero_rc
 from perception.plane import Plane
 
 
@@ -47,9 +47,7 @@ def drop_off_support(
         if box is None:
             continue
         r0, c0, r1, c1 = box  # the pieces of the mask's bounding box: those of the mask
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            as_uint8(m[r0 : r1 + 1, c0 : c1 + 1]), connectivity=8
-        )
+        n, labels, stats = components_with_stats(m[r0 : r1 + 1, c0 : c1 + 1])
         for c in range(1, n):
             x, y, w, h, area = stats[c]
             piece = labels[y : y + h, x : x + w] == c

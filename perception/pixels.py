@@ -121,29 +121,39 @@ def _rectangles_of(shape: tuple[int, ...], kernel: bytes) -> list[tuple[int, int
 
 def components_with_stats(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """``cv2.connectedComponentsWithStats(mask, connectivity=8)[:3]`` (count, int32
-    labels, stats), the very same: OpenCV labels the pieces and, for a sparse mask
-    (at most 1/16 of its pixels set: the slivers of a cluster), the stats are worked
-    out from the set pixels alone, not by OpenCV's pass over every pixel (about 10 ns
-    each); a denser mask gets OpenCV's own."""
+    labels, stats), the very same. OpenCV's stats pass costs about 10 ns a pixel, ten
+    times its labelling: OpenCV labels the pieces, then the stats of a few pieces (at
+    most 8) come from each piece's own bounding rectangle and count, those of a sparse
+    mask (at most 1/16 of its pixels set: a cluster's slivers) from the set pixels
+    alone; any other mask gets OpenCV's own."""
     m = as_uint8(mask)
-    fg = np.flatnonzero(m)
-    if m.ndim != 2 or m.size == 0 or 16 * fg.size > m.size:
+    set_px = cv2.countNonZero(m) if m.ndim == 2 and m.size else m.size
+    if set_px == m.size:  # no background (or no image): OpenCV's own
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         return n, labels, stats
     n, labels = cv2.connectedComponents(m, connectivity=8)
+    stats = np.empty((n, 5), np.int32)
+    x, y, w, h = cv2.boundingRect((m == 0).view(np.uint8))  # the background's
+    stats[0] = (x, y, w, h, m.size - set_px)
+    if n <= 9:
+        for c in range(1, n):
+            piece = (labels == c).view(np.uint8)
+            stats[c] = (*cv2.boundingRect(piece), cv2.countNonZero(piece))
+        return n, labels, stats
+    if 16 * set_px > m.size:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        return n, labels, stats
+    fg = np.flatnonzero(m)
     lab = labels.ravel()[fg]
     order = np.argsort(lab, kind="stable")  # by label, each in raster order
     lab, fg = lab[order], fg[order]
-    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]]) if fg.size else fg
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+    ends = np.r_[starts[1:], fg.size]
     rows, cols = np.divmod(fg, m.shape[1])
-    stats = np.empty((n, 5), np.int32)
-    x, y, w, h = cv2.boundingRect((m == 0).view(np.uint8))  # the background's
-    stats[0] = (x, y, w, h, m.size - fg.size)
-    if n > 1:
-        left = np.minimum.reduceat(cols, starts)
-        stats[1:, cv2.CC_STAT_LEFT] = left
-        stats[1:, cv2.CC_STAT_TOP] = rows[starts]
-        stats[1:, cv2.CC_STAT_WIDTH] = np.maximum.reduceat(cols, starts) - left + 1
-        stats[1:, cv2.CC_STAT_HEIGHT] = rows[np.r_[starts[1:], fg.size] - 1] - rows[starts] + 1
-        stats[1:, cv2.CC_STAT_AREA] = np.diff(np.r_[starts, fg.size])
+    left = np.minimum.reduceat(cols, starts)
+    stats[1:, cv2.CC_STAT_LEFT] = left
+    stats[1:, cv2.CC_STAT_TOP] = rows[starts]
+    stats[1:, cv2.CC_STAT_WIDTH] = np.maximum.reduceat(cols, starts) - left + 1
+    stats[1:, cv2.CC_STAT_HEIGHT] = rows[ends - 1] - rows[starts] + 1
+    stats[1:, cv2.CC_STAT_AREA] = ends - starts
     return n, labels, stats

@@ -31,7 +31,7 @@ from perception.deprojection import (
     valid_depth,
 )
 from perception.masks import remove_small_contours
-from perception.pixels import nonzero_rc
+from perception.pixels import components_with_stats, nonzero_rc
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
@@ -247,7 +247,7 @@ class ClassicalSegmenter:
         """Filled convex hull of the largest component of plane pixels (the support's
         extent, with whatever lies on it)."""
         m = np.ascontiguousarray(plane_px[::4, ::4]).astype(np.uint8)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        n, labels, stats = components_with_stats(m)
         out = np.zeros(plane_px.shape, np.uint8)
         if n <= 1:
             return out.astype(bool)
@@ -319,9 +319,7 @@ class ClassicalSegmenter:
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ds, ds))
         wide = cv2.morphologyEx(small, cv2.MORPH_OPEN, disk)
         tall_small = cv2.resize(tall.astype(np.uint8), size_small, interpolation=cv2.INTER_NEAREST)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            np.bitwise_or(wide, tall_small), connectivity=8
-        )
+        n, labels, stats = components_with_stats(np.bitwise_or(wide, tall_small))
         if n <= 1:
             return mask
         out = mask.copy()

@@ -401,15 +401,19 @@ def test_dilate_mask_is_cv2_dilate(diameter, density):
 @pytest.mark.parametrize("shape", [(1, 1), (1, 40), (33, 1), (64, 48), (131, 97)])
 @pytest.mark.parametrize("density", [0.0, 0.001, 0.01, 0.05, 0.3, 1.0])
 def test_components_with_stats_are_opencvs(shape, density):
-    """The labels and stats of a sparse mask, worked out from its set pixels, are
-    OpenCV's (background row included); dense masks get OpenCV's own."""
+    """The labels and stats of a few pieces (each its own rectangle and count) and of a
+    sparse mask (from its set pixels) are OpenCV's, the background's row included;
+    other masks get OpenCV's own."""
     from perception.pixels import components_with_stats
 
     rng = np.random.default_rng(shape[0] * 7 + int(1e3 * density))
     m = rng.random(shape) < density
     if density >= 0.05:
         m = cv2.dilate(m.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0  # pieces
-    for image in (m, m.astype(np.uint8), m[:, ::-1]):
+    few = np.zeros(shape, bool)
+    few[:: max(1, shape[0] // 3), :] = True  # a few pieces, one touching the bottom edge
+    few[-1, -1] = True
+    for image in (m, m.astype(np.uint8), m[:, ::-1], few, ~few):
         n, labels, stats, _ = cv2.connectedComponentsWithStats(
             np.ascontiguousarray(image, dtype=np.uint8), connectivity=8
         )
