@@ -87,12 +87,15 @@ def fit_plane(
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"fit_plane: points must have shape (N, 3), got {pts.shape}")
-    pts_finite = np.isfinite(pts).all(axis=1)
-    idx_finite = np.flatnonzero(pts_finite)
+    finite = np.isfinite(pts)
+    all_finite = bool(finite.all())  # the usual case: no row to drop, no copy
+    idx_finite = np.arange(len(pts)) if all_finite else np.flatnonzero(finite.all(axis=1))
     if idx_finite.size < max(ransac_n, 3):
         raise ValueError(f"fit_plane: need at least 3 finite points, got {idx_finite.size}")
     o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[idx_finite]))
+    cloud = o3d.geometry.PointCloud(
+        o3d.utility.Vector3dVector(np.ascontiguousarray(pts) if all_finite else pts[idx_finite])
+    )
     # open3d's RANSAC runs its iterations on several threads and then is not reproducible
     # with a seed (two planes ~1e-5 apart, run to run); one thread is, and no slower here
     threads = o3d.utility.get_max_threads()
@@ -106,8 +109,8 @@ def fit_plane(
         )
     finally:
         o3d.utility.set_max_threads(threads)
-    inl = np.asarray(inliers, dtype=np.int64)
-    sel = pts[idx_finite[inl]]
+    inl = np.fromiter(inliers, dtype=np.int64, count=len(inliers))
+    sel = pts[inl] if all_finite else pts[idx_finite[inl]]
     centroid = sel.mean(axis=0)
     _, _, vt = np.linalg.svd(sel - centroid, full_matrices=False)
     normal = vt[2] / np.linalg.norm(vt[2])

@@ -68,6 +68,25 @@ def test_fit_plane_stopping_at_a_lower_probability_finds_the_same_plane():
         assert quick.inliers.size > 0.95 * full.inliers.size
 
 
+def test_fit_plane_skips_non_finite_points_and_indexes_the_given_ones():
+    """Rows with a NaN or an inf are left out: the plane of the finite rows alone, its
+    inliers indexing the rows as given."""
+    rng = np.random.default_rng(4)
+    pts, _ = _tilted_plane_points(rng, 1500)
+    bad = np.sort(rng.choice(len(pts), 40, replace=False))
+    holed = pts.copy()
+    holed[bad[::2], 0] = np.nan
+    holed[bad[1::2], 2] = np.inf
+    kept = np.setdiff1d(np.arange(len(pts)), bad)
+    got, want = fit_plane(holed, 0.003), fit_plane(pts[kept], 0.003)
+    assert np.array_equal(got.point, want.point) and np.array_equal(got.normal, want.normal)
+    assert np.array_equal(got.inliers, kept[want.inliers])
+    wide = np.zeros((len(pts), 6))
+    wide[:, ::2] = pts
+    strided = fit_plane(wide[:, ::2], 0.003)  # the same points as a view, not contiguous
+    assert np.array_equal(strided.normal, fit_plane(pts, 0.003).normal)
+
+
 def test_fit_plane_rejects_bad_shapes():
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         fit_plane(np.zeros((10, 2)))
