@@ -18,7 +18,7 @@ import cv2
 import hdbscan
 import numpy as np
 
-from perception.pixels import components_with_stats, dilate_mask
+from perception.pixels import as_uint8, components_with_stats, dilate_mask
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ def cluster_cables(
         raise ValueError(
             f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has shape {mask.shape}"
         )
-    bx, by, bw, bh = cv2.boundingRect(mask.astype(np.uint8))
+    bx, by, bw, bh = cv2.boundingRect(as_uint8(mask))
     if bw == 0 or bh == 0:
         return Clusters([], np.zeros((0, 3)))
     pad = blur_px + contour_px + 2
@@ -66,14 +66,14 @@ def cluster_cables(
     full_shape = mask.shape
     mask = mask[r0:r1, c0:c1]  # work on the bounding box of the cable pixels
     rgb = rgb[r0:r1, c0:c1]
-    n = int(mask.sum())
+    n = int(np.count_nonzero(mask))
     interior = mask
     if contour_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * contour_px + 1,) * 2)
         interior = cv2.erode(mask.astype(np.uint8), k) > 0
-        if interior.sum() < 0.2 * n:
+        if np.count_nonzero(interior) < 0.2 * n:
             interior = mask
-    n = int(interior.sum())
+    n = int(np.count_nonzero(interior))
     img = cv2.GaussianBlur(rgb, (blur_px | 1,) * 2, 0) if blur_px > 1 else rgb
     # Lab of the interior pixels only (a per-pixel conversion: the same values as
     # converting the whole box, for a fraction of its pixels)
@@ -169,7 +169,7 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
         return clusters
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     for i in range(len(masks)):
-        ox, oy, bw, bh = cv2.boundingRect(masks[i].astype(np.uint8))
+        ox, oy, bw, bh = cv2.boundingRect(as_uint8(masks[i]))
         if bw == 0 or bh == 0:
             continue
         crop = masks[i][oy : oy + bh, ox : ox + bw].astype(np.uint8)
@@ -190,7 +190,7 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
             piece = labels[y0:y1, x0:x1] == c
             grown = cv2.dilate(piece.astype(np.uint8), k) > 0
             contact = [
-                int((grown & masks[j][y0:y1, x0:x1]).sum()) if j != i else 0
+                int(np.count_nonzero(grown & masks[j][y0:y1, x0:x1])) if j != i else 0
                 for j in range(len(masks))
             ]
             j = int(np.argmax(contact))
@@ -218,7 +218,7 @@ def merge_embedded(
     if len(masks) < 2:
         return clusters
     union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
     if bw == 0 or bh == 0:
         return clusters
     y0, x0 = max(0, by - 16), max(0, bx - 16)
@@ -245,7 +245,7 @@ def merge_embedded(
     changed = True
     while changed and len(sub) > 1:
         changed = False
-        sizes = [int(m.sum()) for m in sub]
+        sizes = [int(np.count_nonzero(m)) for m in sub]
         for i in sorted(range(len(sub)), key=lambda q: sizes[q]):
             a, n_a = sub[i], sizes[i]
             if n_a == 0:
@@ -256,9 +256,9 @@ def merge_embedded(
                 if j == i or sizes[j] < n_a:
                     continue
                 b = sub[j]
-                contact = (ring & b).sum() / max(1, ring.sum())
-                a_in_b = (a & near[j]).sum() / n_a
-                b_in_a = (b & near[i]).sum() / max(1, sizes[j])
+                contact = np.count_nonzero(ring & b) / max(1, int(np.count_nonzero(ring)))
+                a_in_b = np.count_nonzero(a & near[j]) / n_a
+                b_in_a = np.count_nonzero(b & near[i]) / max(1, sizes[j])
                 if contact >= min_contact or (
                     a_in_b >= run_together[0] and b_in_a >= run_together[1]
                 ):
@@ -293,7 +293,7 @@ class _Seams:
     @staticmethod
     def of(masks: list[np.ndarray], touch_px: int) -> _Seams:
         union = np.logical_or.reduce(masks)
-        bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+        bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
         pad = touch_px + 2
         y0, x0 = max(0, by - pad), max(0, bx - pad)
         y1, x1 = by + bh + pad, bx + bw + pad
@@ -409,7 +409,8 @@ def give_edge_slivers(
             if whole - size > max_own * size:
                 continue  # an appendage of the cluster's own body (a tapering tip)
             along = [
-                (piece & near[j][win]).sum() / size if j != k else 0.0 for j in range(len(sub))
+                np.count_nonzero(piece & near[j][win]) / size if j != k else 0.0
+                for j in range(len(sub))
             ]
             j = int(np.argmax(along))
             if along[j] >= min_along and sum(a > 0 for a in along) == 1:
