@@ -113,7 +113,8 @@ class ClassicalSegmenter:
         h_thr = max(self.min_height_m, 3.0 * sigma)
 
         lab = cv2.cvtColor(np.asarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2LAB)
-        plane_px = valid_f & (np.abs(height) < min(h_thr, self.ransac_threshold_m))
+        abs_h = np.abs(height)  # the heights are finite (invalid depth reads 0)
+        plane_px = valid_f & (abs_h < min(h_thr, self.ransac_threshold_m))
         stat_sub = plane_px[::4, ::4]
         lab_sub = lab[::4, ::4]
         ref = _median_u8(lab_sub[stat_sub] if stat_sub.any() else lab_sub.reshape(-1, 3))
@@ -126,8 +127,11 @@ class ClassicalSegmenter:
         low = (height < self.max_height_m) & valid_f
         height_cue = low & (height > h_thr)
         silhouette = self._silhouette(plane_px)
-        on_plane = (~valid_f & silhouette) | (low & (height > -h_thr))
-        colour_cue = (de2 > c_thr**2) & on_plane
+        no_depth = ~valid_f
+        unseen = no_depth & silhouette  # no depth, within the support's extent
+        on_plane = unseen | (low & (height > -h_thr))
+        colour_far = de2 > c_thr**2
+        colour_cue = colour_far & on_plane
         strong = height_cue & colour_cue
         weak = height_cue | colour_cue
         if self.refine == "grabcut":
@@ -139,21 +143,19 @@ class ClassicalSegmenter:
 
         z_med = float(np.median(depth_f[::4, ::4][v_sub]))
         width_px = 2.0 * self.max_cable_radius_m * K[0, 0] / z_med
-        tall = valid_f & (height >= self.max_height_m)
+        tall = valid_f ^ low  # valid, and not below max_height_m
         raised = cable
-        cable = self._remove_obstacles(cable, width_px, lab, tall, ~valid_f, self.min_area_px)
+        cable = self._remove_obstacles(cable, width_px, lab, tall, no_depth, self.min_area_px)
         cable = remove_small_contours(cable, self.min_area_px)
         obstacle_px = int(np.count_nonzero(raised & ~cable))
 
-        support = (valid_f & (np.abs(height) < max(h_thr, self.ransac_threshold_m))) | (
-            ~valid_f & silhouette & (de2 <= c_thr**2)
-        )
-        support &= ~cable
+        support = (valid_f & (abs_h < max(h_thr, self.ransac_threshold_m))) | (unseen & ~colour_far)
+        not_cable = ~cable
+        support &= not_cable
         support = (
-            cv2.morphologyEx(support.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-            > 0
+            cv2.morphologyEx(support.view(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
         )
-        support &= ~cable & silhouette
+        support &= not_cable & silhouette
         return SegmentationResult(
             support_mask=support,
             cable_mask=cable,
