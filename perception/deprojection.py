@@ -61,6 +61,13 @@ def valid_depth(depth_m: np.ndarray) -> np.ndarray:
     return np.isfinite(d) & (d > 0)
 
 
+def has_valid_depth(depth_m: np.ndarray) -> bool:
+    """``valid_depth(depth_m).any()``: a sparse grid of the image first (one valid pixel
+    there is enough, the usual case), the whole image only when it has none."""
+    d = np.asarray(depth_m)
+    return bool(valid_depth(d[::16, ::16]).any()) or bool(valid_depth(d).any())
+
+
 def depth_to_camera_points(
     depth_m: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None, step: int = 1
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -107,7 +114,7 @@ def deproject_pixels(
     points = np.full((n, 3), np.nan)
     from_plane = np.zeros(n, dtype=bool)
     if use_depth:
-        if plane is None and not valid_depth(depth).any():
+        if plane is None and not has_valid_depth(depth):
             raise InvalidDepthError(
                 "depth image is entirely invalid (no finite value > 0) "
                 "and no plane is given to intersect the rays with"

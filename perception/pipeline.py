@@ -58,6 +58,7 @@ from perception.deprojection import (
     crossing_lift,
     deproject_pixels,
     depth_to_camera_points,
+    has_valid_depth,
     to_world,
     valid_depth,
 )
@@ -638,7 +639,7 @@ def run_visual_pipeline(
     if depth_m is not None:
         depth_m = np.asarray(depth_m, dtype=np.float32)
         check_same_shape("rgb", rgb, "depth_m", depth_m)
-        if not valid_depth(depth_m).any():
+        if not has_valid_depth(depth_m):
             raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
     elif plane is None:
         raise ValueError("without depth_m a plane must be given")

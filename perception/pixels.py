@@ -133,8 +133,8 @@ def components_with_stats(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray
         return n, labels, stats
     n, labels = cv2.connectedComponents(m, connectivity=8)
     stats = np.empty((n, 5), np.int32)
-    x, y, w, h = cv2.boundingRect((m == 0).view(np.uint8))  # the background's
-    stats[0] = (x, y, w, h, m.size - set_px)
+    stats[0, :4] = _background_box(m)
+    stats[0, cv2.CC_STAT_AREA] = m.size - set_px
     if n <= 9:
         for c in range(1, n):
             piece = (labels == c).view(np.uint8)
@@ -157,3 +157,12 @@ def components_with_stats(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray
     stats[1:, cv2.CC_STAT_HEIGHT] = rows[ends - 1] - rows[starts] + 1
     stats[1:, cv2.CC_STAT_AREA] = ends - starts
     return n, labels, stats
+
+
+def _background_box(m: np.ndarray) -> tuple[int, int, int, int]:
+    """(x, y, width, height) of a uint8 mask's unset pixels (at least one): the whole
+    image when two opposite corners are unset, else OpenCV's rectangle of them."""
+    if m[0, 0] == 0 and m[-1, -1] == 0:
+        return 0, 0, m.shape[1], m.shape[0]
+    x, y, w, h = cv2.boundingRect((m == 0).view(np.uint8))
+    return x, y, w, h

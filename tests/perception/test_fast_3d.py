@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from synth_scenes import curve_px, make_scene
 
-from perception.deprojection import _row_nanmedian
+from perception.deprojection import _row_nanmedian, has_valid_depth, valid_depth
 from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
 from perception.segment_classical import _filled, _median_u8
 
@@ -79,3 +79,18 @@ def test_filled_is_np_where():
         assert got.dtype == want.dtype == np.float32
         assert np.array_equal(got, want, equal_nan=True)
         assert got is not values
+
+
+def test_has_valid_depth_is_any_valid_pixel():
+    """The sparse grid first, then the whole image: the same answer as every pixel's."""
+    rng = np.random.default_rng(11)
+    for fill in (np.nan, 0.0, -1.0, np.inf):
+        depth = np.full((70, 90), fill, np.float32)
+        assert has_valid_depth(depth) is False
+        for r, c in ((0, 0), (5, 7), (69, 89), (16, 32)):  # off the grid and on it
+            one = depth.copy()
+            one[r, c] = 0.5
+            assert has_valid_depth(one) is True
+            assert bool(valid_depth(one).any())
+    noisy = rng.normal(size=(70, 90)).astype(np.float32)
+    assert has_valid_depth(noisy) == bool(valid_depth(noisy).any())
