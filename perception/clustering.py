@@ -18,7 +18,7 @@ import cv2
 import hdbscan
 import numpy as np
 
-from perception.pixels import as_uint8, components_with_stats, dilate_mask
+from perception.pixels import as_uint8, bounding_box, components_with_stats, dilate_mask
 
 
 @dataclass(frozen=True)
@@ -44,13 +44,16 @@ def cluster_cables(
     contour_px: int = 2,
     fragment_extent_px: float | None = 100.0,
     seed: int = 0,
+    half_width_px: float | None = None,
 ) -> Clusters:
     """HDBSCAN clustering of the cable pixels of ``rgb`` by colour.
 
     Clusters embedded in another (highlights, shaded sides: :func:`merge_embedded`)
     are merged into it; with ``fragment_extent_px``, clusters made only of pieces
     smaller than that (connectors) are given to the cluster they touch
-    (:func:`absorb_fragments`).
+    (:func:`absorb_fragments`). Every cable pixel ends in a cluster: the clusters'
+    union is the cable mask, and ``half_width_px`` its :func:`cable_half_width_px`
+    when the caller has it.
     """
     mask = np.asarray(cable_mask, dtype=bool)
     if rgb.shape[:2] != mask.shape:
@@ -120,10 +123,24 @@ def cluster_cables(
         m = np.zeros(full_shape, dtype=bool)
         m[r0:r1, c0:c1] = label == i + 1
         masks.append(m)
-    clusters = merge_embedded(Clusters(masks, cent / w))
+    clusters = merge_embedded(Clusters(masks, cent / w), half_width_px=half_width_px)
     if fragment_extent_px:
         clusters = absorb_fragments(clusters, fragment_extent_px)
     return clusters
+
+
+def cable_half_width_px(mask: np.ndarray) -> float:
+    """The cables' half-width (px) in a bool mask: the 90th percentile over its pixels
+    of their distance to its edge (``cv2.DIST_L2``, 5 x 5 mask). The distances are
+    those of the whole image on the mask's bounding box grown by one pixel (a pixel's
+    nearest unset pixel is never farther out; the image's border counts as far), so
+    any crop of the image holding that box gives the same number."""
+    box = bounding_box(mask)
+    if box is None:
+        raise ValueError("cable_half_width_px: the mask has no pixel")
+    r0, c0 = max(0, box[0] - 1), max(0, box[1] - 1)
+    dt = cv2.distanceTransform(as_uint8(mask[r0 : box[2] + 2, c0 : box[3] + 2]), cv2.DIST_L2, 5)
+    return float(np.percentile(dt[dt > 0], 90))
 
 
 def same_colour(
@@ -206,13 +223,16 @@ def merge_embedded(
     ring_px: int = 3,
     min_contact: float = 0.6,
     run_together: tuple[float, float] = (0.9, 0.6),
+    half_width_px: float | None = None,
 ) -> Clusters:
     """Merge a cluster into another it is part of: when the ring of pixels around
     it lies mostly (``min_contact``) on the other (a specular highlight along a
     cable), or when the two run together along their length — at least
     ``run_together[0]`` of the smaller and ``run_together[1]`` of the larger lie
     within one cable width of each other (a lit and a shaded side of one cable,
-    split by colour). Two cables that cross or touch share little of either."""
+    split by colour). Two cables that cross or touch share little of either.
+    ``half_width_px``: the clusters' union's :func:`cable_half_width_px`, when the
+    caller has it."""
     masks = [m.copy() for m in clusters.masks]
     cent = [c for c in clusters.centres_lab]
     if len(masks) < 2:
@@ -224,8 +244,9 @@ def merge_embedded(
     y0, x0 = max(0, by - 16), max(0, bx - 16)
     y1, x1 = by + bh + 16, bx + bw + 16
     sub = [m[y0:y1, x0:x1] for m in masks]
-    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
-    width = int(max(3, round(2.0 * float(np.percentile(dt[dt > 0], 90)))))
+    if half_width_px is None:
+        half_width_px = cable_half_width_px(union)
+    width = int(max(3, round(2.0 * half_width_px)))
     k_ring = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1,) * 2)
     k_width = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1,) * 2)
 
@@ -291,15 +312,16 @@ class _Seams:
     near: list[np.ndarray]
 
     @staticmethod
-    def of(masks: list[np.ndarray], touch_px: int) -> _Seams:
+    def of(masks: list[np.ndarray], touch_px: int, half_width_px: float | None) -> _Seams:
         union = np.logical_or.reduce(masks)
         bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
         pad = touch_px + 2
         y0, x0 = max(0, by - pad), max(0, bx - pad)
         y1, x1 = by + bh + pad, bx + bw + pad
         sub = [m[y0:y1, x0:x1] for m in masks]
-        dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
-        r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
+        if half_width_px is None:
+            half_width_px = cable_half_width_px(union)
+        r_open = max(2, int(round(0.4 * half_width_px)))
         k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
         k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
         near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
@@ -311,6 +333,7 @@ def give_blended_seams(
     rgb: np.ndarray,
     lightness_weight: float = 0.35,
     touch_px: int = 2,
+    half_width_px: float | None = None,
 ) -> Clusters:
     """Give back the seams where two cables touch: pixels whose colour is a blend of
     the two (a red and a blue cable side by side blur to a purple) land in whatever
@@ -321,12 +344,13 @@ def give_blended_seams(
     that touches two other clusters and whose mean colour (Lab, lightness weighted
     ``lightness_weight``) lies nearer the segment between their centres than to its
     own centre is split between the two, each pixel to the nearer. With fewer than
-    three clusters nothing changes.
+    three clusters nothing changes. ``half_width_px``: the clusters' union's
+    :func:`cable_half_width_px`, when the caller has it.
     """
     masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
     if len(masks) < 3:
         return clusters
-    seams = _Seams.of(masks, touch_px)
+    seams = _Seams.of(masks, touch_px, half_width_px)
     union, sub, k_open, near = seams.union, seams.sub, seams.k_open, seams.near
     y0, x0, y1, x1 = seams.box
     w = np.array([lightness_weight, 1.0, 1.0])
@@ -378,6 +402,7 @@ def give_edge_slivers(
     touch_px: int = 2,
     min_along: float = 0.6,
     max_own: float = 0.3,
+    half_width_px: float | None = None,
 ) -> Clusters:
     """Give a sliver along another cable's edge to that cable (an orange cable's dark
     edge lands in the red cluster and is traced as a piece of red cable that is not
@@ -387,12 +412,13 @@ def give_edge_slivers(
     the cluster's own cable) and lies along exactly one other cluster (at least
     ``min_along`` of its pixels within ``touch_px`` of it). Works with two clusters or
     more; the blends between two touching cables are :func:`give_blended_seams`.
-    Clusters left empty disappear.
+    Clusters left empty disappear. ``half_width_px``: the clusters' union's
+    :func:`cable_half_width_px`, when the caller has it.
     """
     masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
     if len(masks) < 2:
         return clusters
-    seams = _Seams.of(masks, touch_px)
+    seams = _Seams.of(masks, touch_px, half_width_px)
     union, sub, k_open, near = seams.union, seams.sub, seams.k_open, seams.near
     y0, x0, y1, x1 = seams.box
     moves: list[tuple[int, tuple[slice, slice], np.ndarray, int]] = []

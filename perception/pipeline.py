@@ -48,6 +48,7 @@ from perception.cloud import (
 )
 from perception.clustering import (
     Clusters,
+    cable_half_width_px,
     cluster_cables,
     give_blended_seams,
     give_edge_slivers,
@@ -294,6 +295,9 @@ def find_clusters(
     mask = np.asarray(cable_mask, dtype=bool)
     if p.mode == "paper" or p.partition == "colour":
         z = float(np.linalg.norm(plane.point - np.asarray(camera_pose)[:3, 3]))
+        # the clusters' union is the mask, before and after the seams' repairs: its
+        # half-width, worked out once, is theirs
+        half_width = cable_half_width_px(mask) if mask.any() else None
         c = cluster_cables(
             rgb,
             mask,
@@ -301,9 +305,11 @@ def find_clusters(
             min_cluster_px=p.min_area_px,
             fragment_extent_px=p.min_cable_length_m * K[0, 0] / max(z, 1e-6),
             seed=p.seed,
+            half_width_px=half_width,
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
-            c = give_edge_slivers(give_blended_seams(c, rgb))
+            c = give_blended_seams(c, rgb, half_width_px=half_width)
+            c = give_edge_slivers(c, half_width_px=half_width)
             if depth_m is not None:
                 kept = drop_off_support(c.masks, depth_m, K, camera_pose, plane)
                 idx = [i for i, m in enumerate(kept) if m.any()]

@@ -6,10 +6,12 @@ from __future__ import annotations
 import time
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 from synth_scenes import curve_px, make_scene
 
+from perception.clustering import cable_half_width_px
 from perception.deprojection import _row_nanmedian, has_valid_depth, valid_depth
 from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
 from perception.segment_classical import _filled, _median_u8
@@ -94,3 +96,27 @@ def test_has_valid_depth_is_any_valid_pixel():
             assert bool(valid_depth(one).any())
     noisy = rng.normal(size=(70, 90)).astype(np.float32)
     assert has_valid_depth(noisy) == bool(valid_depth(noisy).any())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cable_half_width_is_that_of_any_crop_holding_the_mask(seed):
+    """The half-width on the mask's box grown by one pixel is the one on the whole image
+    and on the crops merge_embedded (16 px) and the seams (4 px) used, edges included."""
+    rng = np.random.default_rng(seed)
+    m = np.zeros((90, 140), np.uint8)
+    for _ in range(6):
+        p0, p1 = rng.integers(0, [140, 90], 2), rng.integers(0, [140, 90], 2)
+        cv2.line(m, tuple(map(int, p0)), tuple(map(int, p1)), 1, int(rng.integers(3, 15)))
+    m[: seed * 2, :] = 1  # on the image's edge for some seeds
+    mask = m > 0
+
+    def old(pad: int) -> float:
+        x, y, w, h = cv2.boundingRect(m)
+        box = np.s_[max(0, y - pad) : y + h + pad, max(0, x - pad) : x + w + pad]
+        dt = cv2.distanceTransform(m[box], cv2.DIST_L2, 5)
+        return float(np.percentile(dt[dt > 0], 90))
+
+    got = cable_half_width_px(mask)
+    assert got == old(16) == old(4) == old(200)
+    with pytest.raises(ValueError, match="no pixel"):
+        cable_half_width_px(np.zeros((5, 5), bool))
