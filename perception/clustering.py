@@ -233,7 +233,7 @@ def merge_embedded(
     split by colour). Two cables that cross or touch share little of either.
     ``half_width_px``: the clusters' union's :func:`cable_half_width_px`, when the
     caller has it."""
-    masks = [m.copy() for m in clusters.masks]
+    masks = list(clusters.masks)  # read only: the merged masks are new arrays
     cent = [c for c in clusters.centres_lab]
     if len(masks) < 2:
         return clusters
@@ -347,7 +347,7 @@ def give_blended_seams(
     three clusters nothing changes. ``half_width_px``: the clusters' union's
     :func:`cable_half_width_px`, when the caller has it.
     """
-    masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
+    masks = [np.asarray(m, dtype=bool) for m in clusters.masks]  # read only
     if len(masks) < 3:
         return clusters
     seams = _Seams.of(masks, touch_px, half_width_px)
@@ -377,6 +377,7 @@ def give_blended_seams(
     if not moves:
         return clusters
     dist = [cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for m in sub]
+    sub = [m.copy() for m in sub]  # the moves write into the crops, not the given masks
     for k, box, piece, i, j in moves:
         to_i = piece & (dist[i][box] <= dist[j][box])
         sub[k][box] &= ~piece
@@ -415,7 +416,7 @@ def give_edge_slivers(
     Clusters left empty disappear. ``half_width_px``: the clusters' union's
     :func:`cable_half_width_px`, when the caller has it.
     """
-    masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
+    masks = [np.asarray(m, dtype=bool) for m in clusters.masks]  # read only
     if len(masks) < 2:
         return clusters
     seams = _Seams.of(masks, touch_px, half_width_px)
@@ -443,6 +444,7 @@ def give_edge_slivers(
                 moves.append((k, win, piece, j))
     if not moves:
         return clusters
+    sub = [m.copy() for m in sub]  # the moves write into the crops, not the given masks
     for k, win, piece, j in moves:
         sub[k][win] &= ~piece
         sub[j][win] |= piece

@@ -96,3 +96,18 @@ def test_a_sliver_of_the_cable_itself_stays():
     three = Clusters([orange | other, red | tip], np.zeros((2, 3)))
     out = give_edge_slivers(three)
     assert np.array_equal(out.masks[1], red | tip)
+
+
+def test_the_repairs_leave_the_given_masks_as_they_were():
+    """Both repairs move pixels in copies of their crops: the clusters they were given
+    keep every pixel (the pipeline reads them no more, a caller may)."""
+    rgb, clusters, _, _ = _touching_pair_and_black()
+    before = [m.copy() for m in clusters.masks]
+    moved = give_blended_seams(clusters, rgb)
+    assert not all(np.array_equal(a, b) for a, b in zip(moved.masks, before, strict=True))
+    assert all(np.array_equal(a, b) for a, b in zip(clusters.masks, before, strict=True))
+    slivers, _, _, _ = _orange_with_a_red_edge()
+    before = [m.copy() for m in slivers.masks]
+    moved = give_edge_slivers(slivers)
+    assert not all(np.array_equal(a, b) for a, b in zip(moved.masks, before, strict=True))
+    assert all(np.array_equal(a, b) for a, b in zip(slivers.masks, before, strict=True))
