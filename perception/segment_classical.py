@@ -31,7 +31,7 @@ from perception.deprojection import (
     valid_depth,
 )
 from perception.masks import remove_small_contours
-from perception.pixels import components_with_stats, nonzero_rc
+from perception.pixels import as_uint8, components_with_stats, nonzero_rc
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
@@ -316,11 +316,11 @@ class ClassicalSegmenter:
             return mask
         H, W = mask.shape
         size_small = (max(1, W // 4), max(1, H // 4))
-        small = cv2.resize(mask.astype(np.uint8), size_small, interpolation=cv2.INTER_NEAREST)
+        small = cv2.resize(as_uint8(mask), size_small, interpolation=cv2.INTER_NEAREST)
         ds = max(3, (d // 4) | 1)
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ds, ds))
         wide = cv2.morphologyEx(small, cv2.MORPH_OPEN, disk)
-        tall_small = cv2.resize(tall.astype(np.uint8), size_small, interpolation=cv2.INTER_NEAREST)
+        tall_small = cv2.resize(as_uint8(tall), size_small, interpolation=cv2.INTER_NEAREST)
         n, labels, stats = components_with_stats(np.bitwise_or(wide, tall_small))
         if n <= 1:
             return mask
