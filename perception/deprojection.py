@@ -42,9 +42,11 @@ def pixel_rays(pixels_uv: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Camera-frame ray directions (z = 1) through pixels (N, 2) ``(u, v)``."""
     K = check_intrinsics(K)
     uv = np.asarray(pixels_uv, dtype=np.float64).reshape(-1, 2)
-    x = (uv[:, 0] - K[0, 2]) / K[0, 0]
-    y = (uv[:, 1] - K[1, 2]) / K[1, 1]
-    return np.column_stack([x, y, np.ones_like(x)])
+    rays = np.empty((uv.shape[0], 3))  # filled column by column: no stacking copy
+    np.divide(uv[:, 0] - K[0, 2], K[0, 0], out=rays[:, 0])
+    np.divide(uv[:, 1] - K[1, 2], K[1, 1], out=rays[:, 1])
+    rays[:, 2] = 1.0
+    return rays
 
 
 def to_world(points_camera: np.ndarray, camera_pose: np.ndarray) -> np.ndarray:
