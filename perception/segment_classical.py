@@ -241,8 +241,10 @@ class ClassicalSegmenter:
         fv = ((np.arange(h, dtype=np.float32) - K[1, 2]) * (n[1] / K[1, 1]) + n[2]).astype(
             np.float32
         )
-        factor = fv[:, None] + fu[None, :]
-        return depth * factor - np.float32(plane.point @ n)
+        height = fv[:, None] + fu[None, :]  # the factor, then in place: no more images
+        height *= depth
+        height -= np.float32(plane.point @ n)
+        return height
 
     @staticmethod
     def _silhouette(plane_px: np.ndarray) -> np.ndarray:
