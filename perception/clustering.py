@@ -18,6 +18,8 @@ import cv2
 import hdbscan
 import numpy as np
 
+from perception.pixels import as_uint8, bounding_box, components_with_stats, dilate_mask
+
 
 @dataclass(frozen=True)
 class Clusters:
@@ -42,20 +44,23 @@ def cluster_cables(
     contour_px: int = 2,
     fragment_extent_px: float | None = 100.0,
     seed: int = 0,
+    half_width_px: float | None = None,
 ) -> Clusters:
     """HDBSCAN clustering of the cable pixels of ``rgb`` by colour.
 
     Clusters embedded in another (highlights, shaded sides: :func:`merge_embedded`)
     are merged into it; with ``fragment_extent_px``, clusters made only of pieces
     smaller than that (connectors) are given to the cluster they touch
-    (:func:`absorb_fragments`).
+    (:func:`absorb_fragments`). Every cable pixel ends in a cluster: the clusters'
+    union is the cable mask, and ``half_width_px`` its :func:`cable_half_width_px`
+    when the caller has it.
     """
     mask = np.asarray(cable_mask, dtype=bool)
     if rgb.shape[:2] != mask.shape:
         raise ValueError(
             f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has shape {mask.shape}"
         )
-    bx, by, bw, bh = cv2.boundingRect(mask.astype(np.uint8))
+    bx, by, bw, bh = cv2.boundingRect(as_uint8(mask))
     if bw == 0 or bh == 0:
         return Clusters([], np.zeros((0, 3)))
     pad = blur_px + contour_px + 2
@@ -64,14 +69,14 @@ def cluster_cables(
     full_shape = mask.shape
     mask = mask[r0:r1, c0:c1]  # work on the bounding box of the cable pixels
     rgb = rgb[r0:r1, c0:c1]
-    n = int(mask.sum())
+    n = int(np.count_nonzero(mask))
     interior = mask
     if contour_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * contour_px + 1,) * 2)
         interior = cv2.erode(mask.astype(np.uint8), k) > 0
-        if interior.sum() < 0.2 * n:
+        if np.count_nonzero(interior) < 0.2 * n:
             interior = mask
-    n = int(interior.sum())
+    n = int(np.count_nonzero(interior))
     img = cv2.GaussianBlur(rgb, (blur_px | 1,) * 2, 0) if blur_px > 1 else rgb
     # Lab of the interior pixels only (a per-pixel conversion: the same values as
     # converting the whole box, for a fraction of its pixels)
@@ -118,10 +123,24 @@ def cluster_cables(
         m = np.zeros(full_shape, dtype=bool)
         m[r0:r1, c0:c1] = label == i + 1
         masks.append(m)
-    clusters = merge_embedded(Clusters(masks, cent / w))
+    clusters = merge_embedded(Clusters(masks, cent / w), half_width_px=half_width_px)
     if fragment_extent_px:
         clusters = absorb_fragments(clusters, fragment_extent_px)
     return clusters
+
+
+def cable_half_width_px(mask: np.ndarray) -> float:
+    """The cables' half-width (px) in a bool mask: the 90th percentile over its pixels
+    of their distance to its edge (``cv2.DIST_L2``, 5 x 5 mask). The distances are
+    those of the whole image on the mask's bounding box grown by one pixel (a pixel's
+    nearest unset pixel is never farther out; the image's border counts as far), so
+    any crop of the image holding that box gives the same number."""
+    box = bounding_box(mask)
+    if box is None:
+        raise ValueError("cable_half_width_px: the mask has no pixel")
+    r0, c0 = max(0, box[0] - 1), max(0, box[1] - 1)
+    dt = cv2.distanceTransform(as_uint8(mask[r0 : box[2] + 2, c0 : box[3] + 2]), cv2.DIST_L2, 5)
+    return float(np.percentile(dt[dt > 0], 90))
 
 
 def same_colour(
@@ -167,11 +186,11 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
         return clusters
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     for i in range(len(masks)):
-        ox, oy, bw, bh = cv2.boundingRect(masks[i].astype(np.uint8))
+        ox, oy, bw, bh = cv2.boundingRect(as_uint8(masks[i]))
         if bw == 0 or bh == 0:
             continue
         crop = masks[i][oy : oy + bh, ox : ox + bw].astype(np.uint8)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
+        n, labels, stats = components_with_stats(crop)
         if n > 1 and stats[1:, [cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT]].max() >= max_extent_px:
             continue
         full = np.zeros(masks[i].shape, np.int32)
@@ -188,7 +207,7 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
             piece = labels[y0:y1, x0:x1] == c
             grown = cv2.dilate(piece.astype(np.uint8), k) > 0
             contact = [
-                int((grown & masks[j][y0:y1, x0:x1]).sum()) if j != i else 0
+                int(np.count_nonzero(grown & masks[j][y0:y1, x0:x1])) if j != i else 0
                 for j in range(len(masks))
             ]
             j = int(np.argmax(contact))
@@ -204,26 +223,30 @@ def merge_embedded(
     ring_px: int = 3,
     min_contact: float = 0.6,
     run_together: tuple[float, float] = (0.9, 0.6),
+    half_width_px: float | None = None,
 ) -> Clusters:
     """Merge a cluster into another it is part of: when the ring of pixels around
     it lies mostly (``min_contact``) on the other (a specular highlight along a
     cable), or when the two run together along their length — at least
     ``run_together[0]`` of the smaller and ``run_together[1]`` of the larger lie
     within one cable width of each other (a lit and a shaded side of one cable,
-    split by colour). Two cables that cross or touch share little of either."""
-    masks = [m.copy() for m in clusters.masks]
+    split by colour). Two cables that cross or touch share little of either.
+    ``half_width_px``: the clusters' union's :func:`cable_half_width_px`, when the
+    caller has it."""
+    masks = list(clusters.masks)  # read only: the merged masks are new arrays
     cent = [c for c in clusters.centres_lab]
     if len(masks) < 2:
         return clusters
     union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
     if bw == 0 or bh == 0:
         return clusters
     y0, x0 = max(0, by - 16), max(0, bx - 16)
     y1, x1 = by + bh + 16, bx + bw + 16
     sub = [m[y0:y1, x0:x1] for m in masks]
-    dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
-    width = int(max(3, round(2.0 * float(np.percentile(dt[dt > 0], 90)))))
+    if half_width_px is None:
+        half_width_px = cable_half_width_px(union)
+    width = int(max(3, round(2.0 * half_width_px)))
     k_ring = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1,) * 2)
     k_width = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1,) * 2)
 
@@ -236,14 +259,14 @@ def merge_embedded(
         if bw and bh:
             r = k.shape[0] // 2
             box = np.s_[max(0, y - r) : y + bh + r, max(0, x - r) : x + bw + r]
-            out[box] = cv2.dilate(m8[box], k) > 0
+            out[box] = dilate_mask(m8[box], k) > 0
         return out
 
     near = [dilated(m, k_width) for m in sub]
     changed = True
     while changed and len(sub) > 1:
         changed = False
-        sizes = [int(m.sum()) for m in sub]
+        sizes = [int(np.count_nonzero(m)) for m in sub]
         for i in sorted(range(len(sub)), key=lambda q: sizes[q]):
             a, n_a = sub[i], sizes[i]
             if n_a == 0:
@@ -254,9 +277,9 @@ def merge_embedded(
                 if j == i or sizes[j] < n_a:
                     continue
                 b = sub[j]
-                contact = (ring & b).sum() / max(1, ring.sum())
-                a_in_b = (a & near[j]).sum() / n_a
-                b_in_a = (b & near[i]).sum() / max(1, sizes[j])
+                contact = np.count_nonzero(ring & b) / max(1, int(np.count_nonzero(ring)))
+                a_in_b = np.count_nonzero(a & near[j]) / n_a
+                b_in_a = np.count_nonzero(b & near[i]) / max(1, sizes[j])
                 if contact >= min_contact or (
                     a_in_b >= run_together[0] and b_in_a >= run_together[1]
                 ):
@@ -289,15 +312,16 @@ class _Seams:
     near: list[np.ndarray]
 
     @staticmethod
-    def of(masks: list[np.ndarray], touch_px: int) -> _Seams:
+    def of(masks: list[np.ndarray], touch_px: int, half_width_px: float | None) -> _Seams:
         union = np.logical_or.reduce(masks)
-        bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+        bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
         pad = touch_px + 2
         y0, x0 = max(0, by - pad), max(0, bx - pad)
         y1, x1 = by + bh + pad, bx + bw + pad
         sub = [m[y0:y1, x0:x1] for m in masks]
-        dt = cv2.distanceTransform(union[y0:y1, x0:x1].astype(np.uint8), cv2.DIST_L2, 5)
-        r_open = max(2, int(round(0.4 * float(np.percentile(dt[dt > 0], 90)))))
+        if half_width_px is None:
+            half_width_px = cable_half_width_px(union)
+        r_open = max(2, int(round(0.4 * half_width_px)))
         k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
         k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
         near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
@@ -309,6 +333,7 @@ def give_blended_seams(
     rgb: np.ndarray,
     lightness_weight: float = 0.35,
     touch_px: int = 2,
+    half_width_px: float | None = None,
 ) -> Clusters:
     """Give back the seams where two cables touch: pixels whose colour is a blend of
     the two (a red and a blue cable side by side blur to a purple) land in whatever
@@ -319,12 +344,13 @@ def give_blended_seams(
     that touches two other clusters and whose mean colour (Lab, lightness weighted
     ``lightness_weight``) lies nearer the segment between their centres than to its
     own centre is split between the two, each pixel to the nearer. With fewer than
-    three clusters nothing changes.
+    three clusters nothing changes. ``half_width_px``: the clusters' union's
+    :func:`cable_half_width_px`, when the caller has it.
     """
-    masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
+    masks = [np.asarray(m, dtype=bool) for m in clusters.masks]  # read only
     if len(masks) < 3:
         return clusters
-    seams = _Seams.of(masks, touch_px)
+    seams = _Seams.of(masks, touch_px, half_width_px)
     union, sub, k_open, near = seams.union, seams.sub, seams.k_open, seams.near
     y0, x0, y1, x1 = seams.box
     w = np.array([lightness_weight, 1.0, 1.0])
@@ -334,9 +360,7 @@ def give_blended_seams(
     for k, m in enumerate(sub):
         m8 = m.astype(np.uint8)
         thin = m & ~(cv2.morphologyEx(m8, cv2.MORPH_OPEN, k_open) > 0)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            thin.astype(np.uint8), connectivity=8
-        )
+        n, labels, stats = components_with_stats(thin)
         for c in range(1, n):  # each piece within its bounding box
             bx, by, bw, bh = (int(v) for v in stats[c, :4])
             box = np.s_[by : by + bh, bx : bx + bw]
@@ -353,6 +377,7 @@ def give_blended_seams(
     if not moves:
         return clusters
     dist = [cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for m in sub]
+    sub = [m.copy() for m in sub]  # the moves write into the crops, not the given masks
     for k, box, piece, i, j in moves:
         to_i = piece & (dist[i][box] <= dist[j][box])
         sub[k][box] &= ~piece
@@ -378,6 +403,7 @@ def give_edge_slivers(
     touch_px: int = 2,
     min_along: float = 0.6,
     max_own: float = 0.3,
+    half_width_px: float | None = None,
 ) -> Clusters:
     """Give a sliver along another cable's edge to that cable (an orange cable's dark
     edge lands in the red cluster and is traced as a piece of red cable that is not
@@ -387,12 +413,13 @@ def give_edge_slivers(
     the cluster's own cable) and lies along exactly one other cluster (at least
     ``min_along`` of its pixels within ``touch_px`` of it). Works with two clusters or
     more; the blends between two touching cables are :func:`give_blended_seams`.
-    Clusters left empty disappear.
+    Clusters left empty disappear. ``half_width_px``: the clusters' union's
+    :func:`cable_half_width_px`, when the caller has it.
     """
-    masks = [np.asarray(m, dtype=bool).copy() for m in clusters.masks]
+    masks = [np.asarray(m, dtype=bool) for m in clusters.masks]  # read only
     if len(masks) < 2:
         return clusters
-    seams = _Seams.of(masks, touch_px)
+    seams = _Seams.of(masks, touch_px, half_width_px)
     union, sub, k_open, near = seams.union, seams.sub, seams.k_open, seams.near
     y0, x0, y1, x1 = seams.box
     moves: list[tuple[int, tuple[slice, slice], np.ndarray, int]] = []
@@ -400,9 +427,7 @@ def give_edge_slivers(
         body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
         _, parts = cv2.connectedComponents(m.astype(np.uint8), connectivity=8)
         part_px = np.bincount(parts.ravel())
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            (m & ~body).astype(np.uint8), connectivity=8
-        )
+        n, labels, stats = components_with_stats(m & ~body)
         for c in range(1, n):
             x, y, w, h, size = stats[c]
             win = (slice(y, y + h), slice(x, x + w))  # the piece's box (near: within it)
@@ -411,13 +436,15 @@ def give_edge_slivers(
             if whole - size > max_own * size:
                 continue  # an appendage of the cluster's own body (a tapering tip)
             along = [
-                (piece & near[j][win]).sum() / size if j != k else 0.0 for j in range(len(sub))
+                np.count_nonzero(piece & near[j][win]) / size if j != k else 0.0
+                for j in range(len(sub))
             ]
             j = int(np.argmax(along))
             if along[j] >= min_along and sum(a > 0 for a in along) == 1:
                 moves.append((k, win, piece, j))
     if not moves:
         return clusters
+    sub = [m.copy() for m in sub]  # the moves write into the crops, not the given masks
     for k, win, piece, j in moves:
         sub[k][win] &= ~piece
         sub[j][win] |= piece

@@ -42,9 +42,11 @@ def pixel_rays(pixels_uv: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Camera-frame ray directions (z = 1) through pixels (N, 2) ``(u, v)``."""
     K = check_intrinsics(K)
     uv = np.asarray(pixels_uv, dtype=np.float64).reshape(-1, 2)
-    x = (uv[:, 0] - K[0, 2]) / K[0, 0]
-    y = (uv[:, 1] - K[1, 2]) / K[1, 1]
-    return np.column_stack([x, y, np.ones_like(x)])
+    rays = np.empty((uv.shape[0], 3))  # filled column by column: no stacking copy
+    np.divide(uv[:, 0] - K[0, 2], K[0, 0], out=rays[:, 0])
+    np.divide(uv[:, 1] - K[1, 2], K[1, 1], out=rays[:, 1])
+    rays[:, 2] = 1.0
+    return rays
 
 
 def to_world(points_camera: np.ndarray, camera_pose: np.ndarray) -> np.ndarray:
@@ -59,6 +61,13 @@ def valid_depth(depth_m: np.ndarray) -> np.ndarray:
     """Bool mask of valid depth pixels (finite and > 0)."""
     d = np.asarray(depth_m)
     return np.isfinite(d) & (d > 0)
+
+
+def has_valid_depth(depth_m: np.ndarray) -> bool:
+    """``valid_depth(depth_m).any()``: a sparse grid of the image first (one valid pixel
+    there is enough, the usual case), the whole image only when it has none."""
+    d = np.asarray(depth_m)
+    return bool(valid_depth(d[::16, ::16]).any()) or bool(valid_depth(d).any())
 
 
 def depth_to_camera_points(
@@ -107,7 +116,7 @@ def deproject_pixels(
     points = np.full((n, 3), np.nan)
     from_plane = np.zeros(n, dtype=bool)
     if use_depth:
-        if plane is None and not valid_depth(depth).any():
+        if plane is None and not has_valid_depth(depth):
             raise InvalidDepthError(
                 "depth image is entirely invalid (no finite value > 0) "
                 "and no plane is given to intersect the rays with"

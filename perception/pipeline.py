@@ -48,6 +48,7 @@ from perception.cloud import (
 )
 from perception.clustering import (
     Clusters,
+    cable_half_width_px,
     cluster_cables,
     give_blended_seams,
     give_edge_slivers,
@@ -58,6 +59,7 @@ from perception.deprojection import (
     crossing_lift,
     deproject_pixels,
     depth_to_camera_points,
+    has_valid_depth,
     to_world,
     valid_depth,
 )
@@ -293,6 +295,9 @@ def find_clusters(
     mask = np.asarray(cable_mask, dtype=bool)
     if p.mode == "paper" or p.partition == "colour":
         z = float(np.linalg.norm(plane.point - np.asarray(camera_pose)[:3, 3]))
+        # the clusters' union is the mask, before and after the seams' repairs: its
+        # half-width, worked out once, is theirs
+        half_width = cable_half_width_px(mask) if mask.any() else None
         c = cluster_cables(
             rgb,
             mask,
@@ -300,9 +305,11 @@ def find_clusters(
             min_cluster_px=p.min_area_px,
             fragment_extent_px=p.min_cable_length_m * K[0, 0] / max(z, 1e-6),
             seed=p.seed,
+            half_width_px=half_width,
         )
         if p.mode != "paper":  # the seed's partition stays exactly HDBSCAN's
-            c = give_edge_slivers(give_blended_seams(c, rgb))
+            c = give_blended_seams(c, rgb, half_width_px=half_width)
+            c = give_edge_slivers(c, half_width_px=half_width)
             if depth_m is not None:
                 kept = drop_off_support(c.masks, depth_m, K, camera_pose, plane)
                 idx = [i for i, m in enumerate(kept) if m.any()]
@@ -360,9 +367,11 @@ def _split_by_cables(
         skel = skeletonize(mask)
     with timer.stage("to_point_cloud"):
         radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
-    stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer)
+    with timer.stage("trace_skeleton"):
+        half_width_px = radius_px(mask, skel)  # the trace's, and the split's below
+    stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer, half_width_px)
     o = stages.ordering
-    r_px = max(1.0, radius_px(mask, skel))
+    r_px = max(1.0, half_width_px)
     curves = [
         c
         for k in range(len(o.chains))
@@ -467,10 +476,16 @@ class StageCloud:
         return cls(np.vstack(chains) if chains else np.zeros((0, 3)), chains)
 
 
-def skeleton_trace(mask: np.ndarray, skel: np.ndarray, p: VisualParams) -> SkeletonTrace | None:
+def skeleton_trace(
+    mask: np.ndarray, skel: np.ndarray, p: VisualParams, half_width_px: float | None = None
+) -> SkeletonTrace | None:
     """``default``: the skeleton traced into ordered pixel chains through crossings
-    (:func:`perception.skeleton_graph.trace_skeleton`); ``paper``: None (no tracing)."""
-    return None if p.mode == "paper" else trace_skeleton(skel, radius_px(mask, skel))
+    (:func:`perception.skeleton_graph.trace_skeleton`); ``paper``: None (no tracing).
+    ``half_width_px``: the mask's :func:`~perception.skeleton.radius_px` on this
+    skeleton, when the caller has it (else worked out here)."""
+    if p.mode == "paper":
+        return None
+    return trace_skeleton(skel, radius_px(mask, skel) if half_width_px is None else half_width_px)
 
 
 def image_to_point_cloud(
@@ -561,12 +576,14 @@ def cluster_stages(
     radius: float,
     p: VisualParams,
     timer: _Timer | None = None,
+    half_width_px: float | None = None,
 ) -> ClusterResult:
     """One cluster's stages after the skeleton, in the tree's order: trace (default)
-    → P_skeleton → P_down → P_proj → the first sort."""
+    → P_skeleton → P_down → P_proj → the first sort (``half_width_px``: as
+    :func:`skeleton_trace` takes it)."""
     timer = timer or _Timer()
     with timer.stage("trace_skeleton"):
-        trace = skeleton_trace(mask, skel, p)
+        trace = skeleton_trace(mask, skel, p, half_width_px)
     with timer.stage("to_point_cloud"):
         p_skel = image_to_point_cloud(skel, trace, depth_m, K, pose, plane, radius, p)
     with timer.stage("downsample_filter"):
@@ -631,7 +648,7 @@ def run_visual_pipeline(
     if depth_m is not None:
         depth_m = np.asarray(depth_m, dtype=np.float32)
         check_same_shape("rgb", rgb, "depth_m", depth_m)
-        if not valid_depth(depth_m).any():
+        if not has_valid_depth(depth_m):
             raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
     elif plane is None:
         raise ValueError("without depth_m a plane must be given")

@@ -31,11 +31,9 @@ from perception.deprojection import (
     valid_depth,
 )
 from perception.masks import remove_small_contours
-from perception.pixels import nonzero_rc
+from perception.pixels import as_uint8, components_with_stats, nonzero_rc
 from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
-
-_SQUARES = np.arange(256, dtype=np.float32) ** 2
 
 
 def _median_u8(values: np.ndarray) -> np.ndarray:
@@ -48,6 +46,14 @@ def _median_u8(values: np.ndarray) -> np.ndarray:
         lo = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
         hi = int(np.searchsorted(cum, n // 2, side="right"))
         out[c] = (lo + hi) / 2
+    return out
+
+
+def _filled(values: np.ndarray, valid: np.ndarray, fill: float) -> np.ndarray:
+    """``np.where(valid, values, fill)`` of a float32 image (float32, contiguous): a copy
+    with ``fill`` written where not valid, the same values for half the time."""
+    out = np.array(values, dtype=np.float32)
+    out[~valid] = fill
     return out
 
 
@@ -94,7 +100,7 @@ class ClassicalSegmenter:
         valid = valid_depth(depth)
         if not valid.any():
             raise InvalidDepthError("depth image is entirely invalid (no finite value > 0)")
-        depth_f = cv2.medianBlur(np.where(valid, depth, 0).astype(np.float32, copy=False), 5)
+        depth_f = cv2.medianBlur(_filled(depth, valid, 0.0), 5)
         valid_f = valid & (depth_f > 0)
 
         pts, _ = depth_to_camera_points(depth_f, K, valid_f, self.cloud_step_px)
@@ -107,7 +113,8 @@ class ClassicalSegmenter:
         h_thr = max(self.min_height_m, 3.0 * sigma)
 
         lab = cv2.cvtColor(np.asarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2LAB)
-        plane_px = valid_f & (np.abs(height) < min(h_thr, self.ransac_threshold_m))
+        abs_h = np.abs(height)  # the heights are finite (invalid depth reads 0)
+        plane_px = valid_f & (abs_h < min(h_thr, self.ransac_threshold_m))
         stat_sub = plane_px[::4, ::4]
         lab_sub = lab[::4, ::4]
         ref = _median_u8(lab_sub[stat_sub] if stat_sub.any() else lab_sub.reshape(-1, 3))
@@ -120,8 +127,11 @@ class ClassicalSegmenter:
         low = (height < self.max_height_m) & valid_f
         height_cue = low & (height > h_thr)
         silhouette = self._silhouette(plane_px)
-        on_plane = (~valid_f & silhouette) | (low & (height > -h_thr))
-        colour_cue = (de2 > c_thr**2) & on_plane
+        no_depth = ~valid_f
+        unseen = no_depth & silhouette  # no depth, within the support's extent
+        on_plane = unseen | (low & (height > -h_thr))
+        colour_far = de2 > c_thr**2
+        colour_cue = colour_far & on_plane
         strong = height_cue & colour_cue
         weak = height_cue | colour_cue
         if self.refine == "grabcut":
@@ -133,21 +143,19 @@ class ClassicalSegmenter:
 
         z_med = float(np.median(depth_f[::4, ::4][v_sub]))
         width_px = 2.0 * self.max_cable_radius_m * K[0, 0] / z_med
-        tall = valid_f & (height >= self.max_height_m)
+        tall = valid_f ^ low  # valid, and not below max_height_m
         raised = cable
-        cable = self._remove_obstacles(cable, width_px, lab, tall, ~valid_f, self.min_area_px)
+        cable = self._remove_obstacles(cable, width_px, lab, tall, no_depth, self.min_area_px)
         cable = remove_small_contours(cable, self.min_area_px)
         obstacle_px = int(np.count_nonzero(raised & ~cable))
 
-        support = (valid_f & (np.abs(height) < max(h_thr, self.ransac_threshold_m))) | (
-            ~valid_f & silhouette & (de2 <= c_thr**2)
-        )
-        support &= ~cable
+        support = (valid_f & (abs_h < max(h_thr, self.ransac_threshold_m))) | (unseen & ~colour_far)
+        not_cable = ~cable
+        support &= not_cable
         support = (
-            cv2.morphologyEx(support.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-            > 0
+            cv2.morphologyEx(support.view(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
         )
-        support &= ~cable & silhouette
+        support &= not_cable & silhouette
         return SegmentationResult(
             support_mask=support,
             cable_mask=cable,
@@ -155,7 +163,7 @@ class ClassicalSegmenter:
             labels=[],
             extra={
                 "plane_camera": plane,
-                "height_m": np.where(valid_f, height, np.nan),
+                "height_m": _filled(height, valid_f, np.nan),
                 "height_threshold_m": h_thr,
                 "delta_e_threshold": c_thr,
                 "depth_sigma_m": sigma,
@@ -217,11 +225,11 @@ class ClassicalSegmenter:
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
         r = np.round(np.asarray(ref, dtype=np.float64))
-        # one lookup per channel: the square of |v - r| for each 8-bit value v (exact in
-        # float32), then the channels summed
-        v = np.arange(256, dtype=np.float64)
-        table = np.stack([_SQUARES[np.abs(v - r[c]).astype(np.intp)] for c in range(3)], axis=1)
-        return cv2.transform(cv2.LUT(lab, table.reshape(1, 256, 3)), np.ones((1, 3), np.float32))
+        # |v - r| per channel (8-bit, exact), its square in float32 (exact), then the
+        # channels summed: cheaper than a 3-channel lookup table of the squares
+        diff = cv2.absdiff(np.asarray(lab, dtype=np.uint8), np.append(r[:3], 0.0))  # a Scalar
+        squares = cv2.multiply(diff, diff, dtype=cv2.CV_32F)
+        return cv2.transform(squares, np.ones((1, 3), np.float32))
 
     @staticmethod
     def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:
@@ -233,15 +241,17 @@ class ClassicalSegmenter:
         fv = ((np.arange(h, dtype=np.float32) - K[1, 2]) * (n[1] / K[1, 1]) + n[2]).astype(
             np.float32
         )
-        factor = fv[:, None] + fu[None, :]
-        return depth * factor - np.float32(plane.point @ n)
+        height = fv[:, None] + fu[None, :]  # the factor, then in place: no more images
+        height *= depth
+        height -= np.float32(plane.point @ n)
+        return height
 
     @staticmethod
     def _silhouette(plane_px: np.ndarray) -> np.ndarray:
         """Filled convex hull of the largest component of plane pixels (the support's
         extent, with whatever lies on it)."""
         m = np.ascontiguousarray(plane_px[::4, ::4]).astype(np.uint8)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        n, labels, stats = components_with_stats(m)
         out = np.zeros(plane_px.shape, np.uint8)
         if n <= 1:
             return out.astype(bool)
@@ -308,14 +318,12 @@ class ClassicalSegmenter:
             return mask
         H, W = mask.shape
         size_small = (max(1, W // 4), max(1, H // 4))
-        small = cv2.resize(mask.astype(np.uint8), size_small, interpolation=cv2.INTER_NEAREST)
+        small = cv2.resize(as_uint8(mask), size_small, interpolation=cv2.INTER_NEAREST)
         ds = max(3, (d // 4) | 1)
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ds, ds))
         wide = cv2.morphologyEx(small, cv2.MORPH_OPEN, disk)
-        tall_small = cv2.resize(tall.astype(np.uint8), size_small, interpolation=cv2.INTER_NEAREST)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
-            np.bitwise_or(wide, tall_small), connectivity=8
-        )
+        tall_small = cv2.resize(as_uint8(tall), size_small, interpolation=cv2.INTER_NEAREST)
+        n, labels, stats = components_with_stats(np.bitwise_or(wide, tall_small))
         if n <= 1:
             return mask
         out = mask.copy()

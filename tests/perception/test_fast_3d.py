@@ -6,13 +6,15 @@ from __future__ import annotations
 import time
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 from synth_scenes import curve_px, make_scene
 
-from perception.deprojection import _row_nanmedian
+from perception.clustering import cable_half_width_px
+from perception.deprojection import _row_nanmedian, has_valid_depth, valid_depth
 from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
-from perception.segment_classical import _median_u8
+from perception.segment_classical import _filled, _median_u8
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -65,3 +67,56 @@ def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
     assert {"clustering", "skeleton", "trace_skeleton", "to_point_cloud", "endpoints"} <= set(t)
     assert all(v >= 0 for v in t.values())
     assert sum(t.values()) <= whole_ms  # stages nested in "clustering" are not counted twice
+
+
+def test_filled_is_np_where():
+    """Invalid pixels filled by a masked write are np.where's image, dtype included."""
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(31, 47)).astype(np.float32)
+    values[rng.random(values.shape) < 0.1] = np.nan
+    valid = np.isfinite(values) & (values > 0)
+    for fill in (0.0, np.nan):
+        want = np.where(valid, values, fill)
+        got = _filled(values, valid, fill)
+        assert got.dtype == want.dtype == np.float32
+        assert np.array_equal(got, want, equal_nan=True)
+        assert got is not values
+
+
+def test_has_valid_depth_is_any_valid_pixel():
+    """The sparse grid first, then the whole image: the same answer as every pixel's."""
+    rng = np.random.default_rng(11)
+    for fill in (np.nan, 0.0, -1.0, np.inf):
+        depth = np.full((70, 90), fill, np.float32)
+        assert has_valid_depth(depth) is False
+        for r, c in ((0, 0), (5, 7), (69, 89), (16, 32)):  # off the grid and on it
+            one = depth.copy()
+            one[r, c] = 0.5
+            assert has_valid_depth(one) is True
+            assert bool(valid_depth(one).any())
+    noisy = rng.normal(size=(70, 90)).astype(np.float32)
+    assert has_valid_depth(noisy) == bool(valid_depth(noisy).any())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cable_half_width_is_that_of_any_crop_holding_the_mask(seed):
+    """The half-width on the mask's box grown by one pixel is the one on the whole image
+    and on the crops merge_embedded (16 px) and the seams (4 px) used, edges included."""
+    rng = np.random.default_rng(seed)
+    m = np.zeros((90, 140), np.uint8)
+    for _ in range(6):
+        p0, p1 = rng.integers(0, [140, 90], 2), rng.integers(0, [140, 90], 2)
+        cv2.line(m, tuple(map(int, p0)), tuple(map(int, p1)), 1, int(rng.integers(3, 15)))
+    m[: seed * 2, :] = 1  # on the image's edge for some seeds
+    mask = m > 0
+
+    def old(pad: int) -> float:
+        x, y, w, h = cv2.boundingRect(m)
+        box = np.s_[max(0, y - pad) : y + h + pad, max(0, x - pad) : x + w + pad]
+        dt = cv2.distanceTransform(m[box], cv2.DIST_L2, 5)
+        return float(np.percentile(dt[dt > 0], 90))
+
+    got = cable_half_width_px(mask)
+    assert got == old(16) == old(4) == old(200)
+    with pytest.raises(ValueError, match="no pixel"):
+        cable_half_width_px(np.zeros((5, 5), bool))

@@ -366,3 +366,58 @@ def test_shortcut_is_the_pixel_by_pixel_walk(seed):
         assert got.dtype == want.dtype and np.array_equal(got, want)
         shrunk += got.shape[0] < path.shape[0]
     assert shrunk >= 5  # corners were cut
+
+
+@pytest.mark.parametrize("diameter", [3, 5, 9, 21, 27, 35, 41])
+@pytest.mark.parametrize("density", [0.0, 0.002, 0.05, 1.0])
+def test_dilate_mask_is_cv2_dilate(diameter, density):
+    """An ellipse's dilation as nested 1-D passes (its centred rectangles) is OpenCV's,
+    to the pixel, the image's edges included; other kernels go to OpenCV as they are."""
+    from perception.pixels import centred_rectangles, dilate_mask
+
+    rng = np.random.default_rng(diameter * 10 + int(1e3 * density))
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (diameter, diameter))
+    assert centred_rectangles(disk) is not None
+    assert centred_rectangles(np.pad(disk, 4)) == centred_rectangles(disk)
+    padded = np.pad(disk, 4)  # empty rows and columns around it
+    wide = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (diameter + 10, diameter))
+    for shape in ((1, 1), (7, 50), (60, 9), (97, 131)):
+        m = (rng.random(shape) < density).astype(np.uint8)
+        m[rng.integers(0, shape[0]), 0] = density > 0  # a pixel on the edge
+        for kernel in (disk, padded, wide, np.ones((3, diameter), np.uint8)):
+            got = dilate_mask(m, kernel)
+            assert got.dtype == np.uint8 and np.array_equal(got, cv2.dilate(m, kernel))
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (diameter, diameter))
+    assert centred_rectangles(cross) == [(diameter, 1), (1, diameter)]
+    ring = disk.copy()
+    ring[diameter // 2, diameter // 2] = 0  # no union of centred rectangles
+    m = (rng.random((40, 40)) < 0.05).astype(np.uint8)
+    for kernel in (cross, ring):
+        assert np.array_equal(dilate_mask(m, kernel), cv2.dilate(m, kernel))
+    assert centred_rectangles(ring) is None
+    assert centred_rectangles(np.ones((4, 5), np.uint8)) is None
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 40), (33, 1), (64, 48), (131, 97)])
+@pytest.mark.parametrize("density", [0.0, 0.001, 0.01, 0.05, 0.3, 1.0])
+def test_components_with_stats_are_opencvs(shape, density):
+    """The labels and stats of a few pieces (each its own rectangle and count) and of a
+    sparse mask (from its set pixels) are OpenCV's, the background's row included;
+    other masks get OpenCV's own."""
+    from perception.pixels import components_with_stats
+
+    rng = np.random.default_rng(shape[0] * 7 + int(1e3 * density))
+    m = rng.random(shape) < density
+    if density >= 0.05:
+        m = cv2.dilate(m.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0  # pieces
+    few = np.zeros(shape, bool)
+    few[:: max(1, shape[0] // 3), :] = True  # a few pieces, one touching the bottom edge
+    few[-1, -1] = True
+    for image in (m, m.astype(np.uint8), m[:, ::-1], few, ~few):
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            np.ascontiguousarray(image, dtype=np.uint8), connectivity=8
+        )
+        got = components_with_stats(image)
+        assert got[0] == n
+        assert got[1].dtype == labels.dtype and np.array_equal(got[1], labels)
+        assert got[2].dtype == stats.dtype and np.array_equal(got[2], stats)
