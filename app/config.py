@@ -121,6 +121,7 @@ class Exploration(_Strict):
     probe_max_shift_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.008
     target_cone_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 60.0
     obstacle_height_radii: Annotated[float, Field(gt=0.0, le=20.0)] = 2.0
+    support_height_radii: Annotated[float, Field(gt=0.0, le=2.0)] = 0.5
     crossing_height_radii: Annotated[float, Field(gt=0.0, le=20.0)] = 4.0
     crossing_max_steps: Annotated[int, Field(ge=0, le=20)] = 3
     crossing_max_turn_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 60.0

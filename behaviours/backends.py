@@ -173,6 +173,7 @@ class ExplorationParams:
     probe_max_shift_m: float = 0.008  # probe_shift: a larger across-cable offset is a bad probe
     target_cone: float = math.radians(60.0)  # prediction: aim at the gap's end only within this
     obstacle_height_radii: float = 2.0  # height_check: higher pad stops (cable radii) = obstacle
+    support_height_radii: float = 0.5  # height_check: lower "cable" stops (radii) = the support
     crossing_height_radii: float = 4.0  # crossing_step: up to this high = cable over cable
     crossing_max_steps: int = 3  # crossing_step: at most this many steps in a row over one
     crossing_max_turn: float = math.radians(60.0)  # crossing_step: a sharper turn = other branch

@@ -311,6 +311,14 @@ class DefaultPolicy(ExplorationPolicy):
             return verdict
         p, r = self.params, st.task.cable.radius_m
         h = st.contact_height
+        where = {"cable": st.task.cable.index, "endpoint": st.task.index, "height_m": h}
+        if h < p.support_height_radii * r:
+            # the pad went down as low as the support itself (on a cable it stops about a
+            # diameter up): what curved the map was the support's texture or a cable's side
+            # at the pad's edge, and the felt point is not on a cable's axis
+            return Verdict(
+                Decision.PLANE, {"kind": "support", **where, "point": st.target_point.tolist()}
+            )
         limit = p.obstacle_height_radii * r + p.obstacle_margin_m
         first_in_short_gap = self.uses("crossing_step") and self._short_gap(st) and not st.added
         balance = walk.column_balance(st.tactile_map)
@@ -328,7 +336,6 @@ class DefaultPolicy(ExplorationPolicy):
                 },
             )
         crossing = p.crossing_height_radii * r + p.obstacle_margin_m
-        where = {"cable": st.task.cable.index, "endpoint": st.task.index, "height_m": h}
         crossing_walk = self._crossing_walk(st) or first_in_short_gap
         if limit < h <= crossing and crossing_walk:
             # as high as two cables: one over the other. A walk already on the raised

@@ -31,6 +31,7 @@ exploration:
   probe_max_shift_m: 0.008         # probe_shift: a larger across-cable offset is a bad probe
   target_cone_deg: 60              # prediction: aim at the gap's other end only within this
   obstacle_height_radii: 2.0       # height_check: a stop higher (cable radii + margin) = obstacle
+  support_height_radii: 0.5        # height_check: a "cable" stop lower (cable radii) = the support
   crossing_height_radii: 4.0       # crossing_step: up to this high = cable over cable
   crossing_max_steps: 3            # crossing_step: steps in a row over one crossing at most
   crossing_max_turn_deg: 60        # crossing_step: a felt point turning more = the other branch

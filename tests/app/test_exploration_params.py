@@ -93,7 +93,7 @@ FLOAT_FIELDS = [f.name for f in dataclasses.fields(ExplorationParams) if f.type 
 
 @pytest.mark.parametrize("bad", [0.0, -0.001, float("nan"), float("inf"), "1"])
 def test_every_length_and_angle_of_the_params_refuses_what_is_not_finite_and_positive(bad):
-    assert len(FLOAT_FIELDS) == 40  # the seed's 7 and the tuning: none escapes the check
+    assert len(FLOAT_FIELDS) == 41  # the seed's 7 and the tuning: none escapes the check
     for name in FLOAT_FIELDS:
         with pytest.raises(ValueError, match=f"ExplorationParams.{name} must be finite and > 0"):
             ExplorationParams(**{name: bad})

@@ -114,6 +114,13 @@ def test_height_check_tells_the_cable_from_an_obstacle_and_a_crossing():
     verdict = policy.classify(box, 0.01)
     assert verdict.decision == Decision.PLANE and verdict.event["kind"] == "obstacle"
     assert verdict.event["limit_m"] == pytest.approx(2 * r + margin)
+    # as low as the support (the indicator over t_H from its texture): not a cable
+    flat = _state(params, contact_height_m=0.4 * r)
+    verdict = policy.classify(flat, 0.01)
+    assert verdict.decision == Decision.PLANE and verdict.event["kind"] == "support"
+    assert policy.classify(_state(params, contact_height_m=0.6 * r), 0.01).decision == (
+        Decision.CABLE
+    )
     # as high as two cables, on a walk across a gap that has felt its cable: a crossing
     over = _state(params, contact_height_m=3 * r + margin)
     over.task.cable.partner.update({1: 2, 2: 1})
