@@ -115,7 +115,7 @@ class Exploration(_Strict):
     press_depth_m: Annotated[float, Field(gt=0.0, le=0.005)] = 0.001
     dwell_s: Annotated[float, Field(gt=0.0, le=2.0)] = 0.05
     settle_s: Annotated[float, Field(gt=0.0, le=2.0)] = 0.02
-    registration_back_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.012
+    registration_back_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.025
     # the default policy's tuning (behaviours/policy.py), by idea, with units
     registration_min_extra_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.005
     probe_max_shift_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.008
@@ -135,7 +135,7 @@ class Exploration(_Strict):
     # splice_order: a visual end facing a gap cut back to its registration probe
     # (perception/splicing.py SpliceTolerances)
     splice_probe_near_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.005
-    splice_probe_back_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.025
+    splice_probe_back_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.04
     splice_min_gap_m: Annotated[float, Field(gt=0.0, le=0.02)] = 0.002
     splice_window_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.03
     splice_max_off_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.006

@@ -168,7 +168,7 @@ class ExplorationParams:
     settle_s: float = 0.02
     disabled_ideas: tuple[str, ...] = ()
     enabled_ideas: tuple[str, ...] = ()
-    registration_back_m: float = 0.012  # touch_registration: probe this far before the endpoint
+    registration_back_m: float = 0.025  # touch_registration: probe this far before the endpoint
     registration_min_extra_m: float = 0.005  # touch_registration: seen arc needed past the probe
     probe_max_shift_m: float = 0.008  # probe_shift: a larger across-cable offset is a bad probe
     target_cone: float = math.radians(60.0)  # prediction: aim at the gap's end only within this

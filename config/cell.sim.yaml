@@ -27,6 +27,7 @@ exploration:
   disabled_ideas: []
   enabled_ideas: []
   # the default policy's tuning (behaviours/policy.py), by idea
+  registration_back_m: 0.025       # touch_registration: probe this far (arc) before the endpoint
   registration_min_extra_m: 0.005  # touch_registration: seen arc needed beyond the probe point
   probe_max_shift_m: 0.008         # probe_shift: a larger across-cable offset is a bad probe
   target_cone_deg: 60              # prediction: aim at the gap's other end only within this
@@ -44,7 +45,7 @@ exploration:
   join_exclude_d_min: 3.0          # join_stop: the start's own segment within 3 d_min ignored
   # splice_order: a visual end facing a gap is cut back to its registration probe's felt point
   splice_probe_near_m: 0.005       # the probe's seen point this near the end's own segment
-  splice_probe_back_m: 0.025       # and at most this much arc before the endpoint
+  splice_probe_back_m: 0.04        # and at most this much arc before the endpoint
   splice_min_gap_m: 0.002          # kept seen points this near the felt point are dropped
   splice_window_m: 0.03            # the cut is searched over this last arc of the end only
   splice_max_off_m: 0.006          # no cut when the felt point is farther than this from it

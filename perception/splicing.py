@@ -47,7 +47,7 @@ class SpliceTolerances:
     """
 
     probe_near_m: float = 0.005
-    probe_back_m: float = 0.025
+    probe_back_m: float = 0.04
     min_gap_m: float = 0.002
     window_m: float = 0.03
     max_off_m: float = 0.006

@@ -61,7 +61,7 @@ def test_the_splicing_tolerances_are_todays_values_in_metres():
     assert t == SpliceTolerances()
     assert (t.probe_near_m, t.probe_back_m, t.min_gap_m, t.window_m, t.max_off_m) == (
         0.005,
-        0.025,
+        0.04,
         0.002,
         0.03,
         0.006,
