@@ -59,9 +59,10 @@ class ToPointCloud(_CableLeaf):
     ``pipeline.image_to_point_cloud`` and ``pipeline.cable_radius_m``.
     ``paper``: every skeleton pixel with its depth (the ray on the plane where
     depth is missing). ``default``: the skeleton traced into ordered chains
-    through crossings, each chain pixel's ray intersected with the plane lifted
-    to the cable's top (and by the crossing lift the depth shows where the pass
-    lies over a cable). SUCCESS with ``skeleton_points`` (and ``chains``);
+    through crossings, a chain's tip in plain view on the support cut back to the
+    cable's cut (``perception.free_tips``), each chain pixel's ray intersected with
+    the plane lifted to the cable's axis (and by the crossing lift the depth shows
+    where the pass lies over a cable). SUCCESS with ``skeleton_points`` (and ``chains``);
     FAILURE "no 3-D points".
     """
 
@@ -77,7 +78,8 @@ class ToPointCloud(_CableLeaf):
         c.radius_m = pipeline.cable_radius_m(
             c.mask, c.skeleton, f.depth_m, f.K, f.camera_pose, plane
         )
-        trace = pipeline.skeleton_trace(c.mask, c.skeleton, p)
+        tips = pipeline.TipView(f.depth_m, f.K, f.camera_pose, plane, c.radius_m)
+        trace = pipeline.skeleton_trace(c.mask, c.skeleton, p, tips=tips)
         _store(
             c,
             "skeleton",

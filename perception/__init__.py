@@ -16,7 +16,8 @@ Visual pipeline (Algorithm 1 of the seed up to the endpoints), one module per st
   :mod:`perception.instance_metrics` scores 2-D instances against labels.
 * :mod:`perception.segment_photo` — cables in a photo without depth (colour cue).
 * :mod:`perception.skeleton`, :mod:`perception.skeleton_graph` — skeletons and their
-  crossing-aware tracing into ordered chains.
+  crossing-aware tracing into ordered chains; :mod:`perception.free_tips` cuts a chain's
+  tip in plain view back to the cable's cut (``default`` mode, with depth).
 * :mod:`perception.deprojection` — pixels to world points (depth, or ray ∩ plane).
 * :mod:`perception.cloud` — voxel downsampling, close-point merging, projection.
 * :mod:`perception.ordering` — ``detect_endpoints`` (``paper`` / ``default``).

@@ -140,7 +140,7 @@ def separate_instances(
             )
             chain, flags = chain[inside], flags[inside]  # tips extended past the border
             if mode == "default":
-                chain, flags = _clip_tips(chain, flags, part, r, p, dist)
+                chain, flags = clip_tips(chain, flags, part, r, p, dist)
             if chain.shape[0] >= 2 and row_norms(np.diff(chain, axis=0)).sum() >= min_len:
                 lines.append(chain)
                 bridged.append(flags)
@@ -152,22 +152,27 @@ def separate_instances(
     return CableInstances(lines, bridged, radius, cross, skel_all, distance)
 
 
-def _clip_tips(
+def clip_tips(
     chain: np.ndarray,
     flags: np.ndarray,
     mask: np.ndarray,
     r: float,
     p: InstanceParams,
     dist: MaskDistance | None = None,
+    ends: tuple[bool, bool] = (True, True),
+    max_cut_px: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Cut each end of a chain back to where the cable is at least
-    ``tip_inset_radii`` radii from the background (the tracer extends a free end
-    straight on through a tip's fork, and overshoots a cut, square tip); ends at the
-    image border are kept (the cable goes on out of the image)."""
+    """Cut each end of a chain (its start, its end: ``ends``) back to where the cable
+    is at least ``tip_inset_radii`` radii from the background (the tracer extends a
+    free end straight on through a tip's fork, and overshoots a cut, square tip), by
+    at most ``max_cut_px`` of arc when given; ends at the image border are kept (the
+    cable goes on out of the image)."""
     h, w = mask.shape
     keep = np.ones(chain.shape[0], dtype=bool)
     reach = int(np.ceil(3.0 * r)) + 4  # the extension and a fork's junction, at most
-    for at_start in (True, False):
+    for at_start, wanted in zip((True, False), ends, strict=True):
+        if not wanted:
+            continue
         idx = np.arange(min(reach, chain.shape[0]))
         if not at_start:
             idx = chain.shape[0] - 1 - idx
@@ -183,13 +188,16 @@ def _clip_tips(
         thick = _half_width_at(mask, v, u, int(np.ceil(2 * r)) + 2, dist)
         ok = thick >= p.tip_inset_radii * r
         first = int(np.argmax(ok)) if ok.any() else 0  # the first sample thick enough
+        if max_cut_px is not None and first > 0:
+            arc = np.cumsum(row_norms(np.diff(chain[idx[: first + 1]], axis=0)))
+            first = min(first, int(np.searchsorted(arc, max_cut_px, side="right")))
         keep[idx[:first]] = False
     if keep.sum() < 2:
         return chain, flags
     return chain[keep], flags[keep]
 
 
-def _end(line: np.ndarray, last: bool, span_px: float) -> tuple[np.ndarray, np.ndarray]:
+def line_end(line: np.ndarray, last: bool, span_px: float) -> tuple[np.ndarray, np.ndarray]:
     """End point and outward unit direction of an ordered pixel line."""
     p = line if last else line[::-1]
     tip = p[-1]
@@ -353,7 +361,7 @@ def _free_ends(
     ends: list[_End] = []
     for k, (line, flags) in enumerate(zip(lines, bridged, strict=True)):
         for last in (False, True):
-            tip, d = _end(line, last, span)
+            tip, d = line_end(line, last, span)
             if (
                 tip[0] < p.border_px
                 or tip[1] < p.border_px

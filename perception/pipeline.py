@@ -63,6 +63,7 @@ from perception.deprojection import (
     to_world,
     valid_depth,
 )
+from perception.free_tips import clip_free_tips
 from perception.instances import (
     CableInstances,
     InstanceParams,
@@ -476,16 +477,48 @@ class StageCloud:
         return cls(np.vstack(chains) if chains else np.zeros((0, 3)), chains)
 
 
+@dataclass(frozen=True)
+class TipView:
+    """What :func:`skeleton_trace` needs to tell a free tip: the frame's depth (None:
+    no clipping), intrinsics, camera pose, the support plane and the cable radius (m)."""
+
+    depth_m: np.ndarray | None
+    K: np.ndarray
+    pose: np.ndarray
+    plane: Plane
+    radius_m: float
+
+
 def skeleton_trace(
-    mask: np.ndarray, skel: np.ndarray, p: VisualParams, half_width_px: float | None = None
+    mask: np.ndarray,
+    skel: np.ndarray,
+    p: VisualParams,
+    half_width_px: float | None = None,
+    tips: TipView | None = None,
 ) -> SkeletonTrace | None:
     """``default``: the skeleton traced into ordered pixel chains through crossings
-    (:func:`perception.skeleton_graph.trace_skeleton`); ``paper``: None (no tracing).
+    (:func:`perception.skeleton_graph.trace_skeleton`), and, given the depth and the
+    plane (``tips``), each chain's free tips cut back to the cable's cut
+    (:func:`perception.free_tips.clip_free_tips`); ``paper``: None (no tracing).
     ``half_width_px``: the mask's :func:`~perception.skeleton.radius_px` on this
     skeleton, when the caller has it (else worked out here)."""
     if p.mode == "paper":
         return None
-    return trace_skeleton(skel, radius_px(mask, skel) if half_width_px is None else half_width_px)
+    r = radius_px(mask, skel) if half_width_px is None else half_width_px
+    trace = trace_skeleton(skel, r)
+    if tips is None or tips.depth_m is None:
+        return trace
+    return clip_free_tips(
+        trace,
+        mask,
+        tips.depth_m,
+        tips.K,
+        tips.pose,
+        tips.plane,
+        r,
+        tips.radius_m,
+        p.instance_params(),
+    )
 
 
 def image_to_point_cloud(
@@ -583,7 +616,9 @@ def cluster_stages(
     :func:`skeleton_trace` takes it)."""
     timer = timer or _Timer()
     with timer.stage("trace_skeleton"):
-        trace = skeleton_trace(mask, skel, p, half_width_px)
+        trace = skeleton_trace(
+            mask, skel, p, half_width_px, TipView(depth_m, K, pose, plane, radius)
+        )
     with timer.stage("to_point_cloud"):
         p_skel = image_to_point_cloud(skel, trace, depth_m, K, pose, plane, radius, p)
     with timer.stage("downsample_filter"):
