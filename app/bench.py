@@ -58,7 +58,10 @@ METRIC_FIELDS: tuple[str, ...] = (
     "hidden_feelable_completeness",
     "hidden_solid_completeness",
     "topology_ok",
+    "topology_feelable_ok",
 )
+# the yes/no figures: their medians are fractions of runs that are right
+BOOL_FIELDS: tuple[str, ...] = ("topology_ok", "topology_feelable_ok")
 RUN_FIELDS: tuple[str, ...] = ("touches", "robot_time_s", "wall_time_s")
 FIELDS: tuple[str, ...] = METRIC_FIELDS + RUN_FIELDS
 # which way is better, for the summary's reading
@@ -69,6 +72,7 @@ HIGHER_IS_BETTER = frozenset(
         "hidden_feelable_completeness",
         "hidden_solid_completeness",
         "topology_ok",
+        "topology_feelable_ok",
     }
 )
 
@@ -337,8 +341,9 @@ def summarize(rows: Sequence[dict[str, Any]], modes: Sequence[str] = MODES) -> d
     """Medians per mode and default/paper ratios, over the runs each figure was measured in.
 
     A ratio (and difference) uses only the scenes where *both* modes measured
-    that figure (the side-by-side comparison). ``topology_ok`` is yes/no: its
-    ratio and difference compare the fractions of runs with the right topology.
+    that figure (the side-by-side comparison). The yes/no figures (``BOOL_FIELDS``:
+    ``topology_ok``, ``topology_feelable_ok``) have a ``<field>_fraction`` per mode,
+    and their ratio and difference compare the fractions of runs that are right.
     """
     by_mode: dict[str, Any] = {}
     for mode in modes:
@@ -346,13 +351,14 @@ def summarize(rows: Sequence[dict[str, Any]], modes: Sequence[str] = MODES) -> d
         medians = {
             f: _median(v for r in mine if (v := _number(r.get(f))) is not None) for f in FIELDS
         }
-        topo = [_number(r.get("topology_ok")) for r in mine if r.get("topology_ok") is not None]
         by_mode[mode] = {
             "runs": len(mine),
             "completed": sum(r.get("status") == "completed" for r in mine),
             "medians": medians,
-            "topology_ok_fraction": (sum(topo) / len(topo)) if topo else None,
         }
+        for f in BOOL_FIELDS:
+            yes = [_number(r.get(f)) for r in mine if r.get(f) is not None]
+            by_mode[mode][f"{f}_fraction"] = (sum(yes) / len(yes)) if yes else None
     ratios: dict[str, Any] = {}
     if "default" in modes and "paper" in modes:
         index = {(r.get("label"), r.get("mode")): r for r in rows}
@@ -376,7 +382,7 @@ def summarize(rows: Sequence[dict[str, Any]], modes: Sequence[str] = MODES) -> d
                 "difference": diff,
                 "higher_is_better": f in HIGHER_IS_BETTER,
             }
-            if f == "topology_ok" and pairs:  # a yes/no figure: compare fractions ok
+            if f in BOOL_FIELDS and pairs:  # a yes/no figure: compare fractions ok
                 fd = sum(d for d, _ in pairs) / len(pairs)
                 fp = sum(p for _, p in pairs) / len(pairs)
                 ratios[f].update(
@@ -475,6 +481,7 @@ _COLUMNS: tuple[tuple[str, str, Callable[[Any], str]], ...] = (
     ("hidden_feelable_completeness", "hidden feelable [%]", _pct),
     ("hidden_solid_completeness", "hidden solid [%]", _pct),
     ("topology_ok", "topology", _topo),
+    ("topology_feelable_ok", "topology (ends a pad can reach)", _topo),
     ("touches", "touches", _int),
     ("robot_time_s", "robot time [s]", _s),
     ("wall_time_s", "wall time [s]", _s),
@@ -536,8 +543,8 @@ def summary_table(summary: dict[str, Any]) -> list[str]:
     for f in FIELDS:
         cells = [titles[f]] + [
             fmts[f](modes[m]["medians"].get(f))
-            if f != "topology_ok"
-            else _pct(modes[m]["topology_ok_fraction"]) + " % ok"
+            if f not in BOOL_FIELDS
+            else _pct(modes[m][f"{f}_fraction"]) + " % ok"
             for m in modes
         ]
         r = ratios.get(f) or {}
@@ -546,7 +553,7 @@ def summary_table(summary: dict[str, Any]) -> list[str]:
         diff_s = (
             "-"
             if diff is None
-            else (f"{diff * 100:+.1f} pts" if f == "topology_ok" else _signed(fmts[f], diff))
+            else (f"{diff * 100:+.1f} pts" if f in BOOL_FIELDS else _signed(fmts[f], diff))
         )
         cells += [
             str(r.get("pairs", "-")),

@@ -189,8 +189,11 @@ def evaluate_reconstruction(
     reach: all but the hidden samples ``truth_solid`` flags, under a solid
     occluder), ``hidden_feelable_completeness`` and
     ``hidden_solid_completeness`` (over each kind of hidden part; None
-    where there is none; an unmatched true cable counts 0 in these three)
-    and ``per_cable`` (one dict per true cable).
+    where there is none; an unmatched true cable counts 0 in these three),
+    ``topology_feelable_ok`` (as ``topology_ok``, but an end that lies under a
+    solid occluder is sought where the cable goes under it, the outermost
+    sample a pad or a camera could reach: :func:`feelable_ends`) and
+    ``per_cable`` (one dict per true cable).
     """
     rec = [np.asarray(r, dtype=np.float64).reshape(-1, 3) for r in recon]
     rec = [r for r in rec if r.shape[0] > 0]
@@ -210,6 +213,7 @@ def evaluate_reconstruction(
             hidden_feelable_completeness=_weighted(zero, reach[:, 1]),
             hidden_solid_completeness=_weighted(zero, reach[:, 2]),
             topology_ok=n_r == n_t == 0,
+            topology_feelable_ok=n_r == n_t == 0,
         )
         return result
     cost = np.zeros((n_r, n_t))
@@ -220,6 +224,7 @@ def evaluate_reconstruction(
     match = dict(zip(cols.tolist(), rows.tolist(), strict=True))
     lengths = np.array([_segment_weights(t).sum() for t in tru])
     topology_ok = n_r == n_t
+    topology_feelable_ok = n_r == n_t
     per: list[dict[str, Any]] = []  # one record per true cable (curve_errors + matching)
     for j, t in enumerate(tru):
         hidden = truth_hidden[j] if truth_hidden is not None else None
@@ -233,9 +238,10 @@ def evaluate_reconstruction(
                     "hidden_feelable_completeness": 0.0 if reach[j, 1] > 0 else None,
                     "hidden_solid_completeness": 0.0 if reach[j, 2] > 0 else None,
                     "ends_ok": False,
+                    "ends_feelable_ok": False,
                 }
             )
-            topology_ok = False
+            topology_ok = topology_feelable_ok = False
             continue
         r = rec[match[j]]
         e = curve_errors(r, t, hidden, tol_m, solid)
@@ -246,14 +252,16 @@ def evaluate_reconstruction(
             else t[[0, -1]]
         )
         ends_rec = r[[0, -1]]
-        d_same = np.linalg.norm(ends_rec - ends_true, axis=1)
-        d_swap = np.linalg.norm(ends_rec[::-1] - ends_true, axis=1)
-        d_end = d_same if d_same.max() <= d_swap.max() else d_swap
+        d_end = _end_errors(ends_rec, ends_true)
         e["end_errors_m"] = d_end.tolist()
         e["ends_ok"] = bool(d_end.max() <= end_tol_m)
+        d_feel = _end_errors(ends_rec, feelable_ends(t, ends_true, solid))
+        e["feelable_end_errors_m"] = d_feel.tolist()
+        e["ends_feelable_ok"] = bool(d_feel.max() <= end_tol_m)
         e["matched"] = True
         e["recon_index"] = match[j]
         topology_ok &= e["ends_ok"]
+        topology_feelable_ok &= e["ends_feelable_ok"]
         per.append(e)
     matched = [p for p in per if p["matched"]]
     wts = np.array([lengths[j] for j, p in enumerate(per) if p["matched"]])
@@ -288,9 +296,41 @@ def evaluate_reconstruction(
             [p["hidden_solid_completeness"] or 0.0 for p in per], reach[:, 2]
         ),
         topology_ok=bool(topology_ok),
+        topology_feelable_ok=bool(topology_feelable_ok),
         per_cable=per,
     )
     return result
+
+
+def _end_errors(ends_rec: np.ndarray, ends_true: np.ndarray) -> np.ndarray:
+    """Distances (2,) of a model's two ends from two true ends, in whichever pairing
+    makes the larger of the two smaller."""
+    d_same = np.linalg.norm(ends_rec - ends_true, axis=1)
+    d_swap = np.linalg.norm(ends_rec[::-1] - ends_true, axis=1)
+    return d_same if d_same.max() <= d_swap.max() else d_swap
+
+
+def feelable_ends(
+    centerline: np.ndarray, endpoints: np.ndarray, solid: np.ndarray | None
+) -> np.ndarray:
+    """The two ends (2, 3) of a true cable that a pad or a camera could find: each true
+    end, or, where the samples at that end lie under a solid occluder, the first sample
+    from that end that does not (where the cable goes under). A cable under a solid
+    occluder from end to end keeps its true ends."""
+    ends = np.asarray(endpoints, dtype=np.float64).reshape(2, 3).copy()
+    if solid is None:
+        return ends
+    s = np.asarray(solid, dtype=bool)
+    pts = np.asarray(centerline, dtype=np.float64)
+    if s.shape != (len(pts),) or s.all():
+        return ends
+    # which true end lies at the centreline's first sample
+    first = 0 if np.linalg.norm(ends[0] - pts[0]) <= np.linalg.norm(ends[1] - pts[0]) else 1
+    if s[0]:
+        ends[first] = pts[int(np.argmax(~s))]
+    if s[-1]:
+        ends[1 - first] = pts[len(s) - 1 - int(np.argmax(~s[::-1]))]
+    return ends
 
 
 def hidden_boundaries(centerline: np.ndarray, hidden: np.ndarray) -> np.ndarray:

@@ -124,6 +124,8 @@ def summary_table(result: dict, record_dir: Path) -> Table:
             t.add_row(label, f"{v * scale:.2f} {unit}")
     if "topology_ok" in m:
         t.add_row("topology", "ok" if m["topology_ok"] else "wrong")
+    if "topology_feelable_ok" in m:
+        t.add_row("topology (ends a pad can reach)", "ok" if m["topology_feelable_ok"] else "wrong")
     t.add_row("record", str(record_dir))
     return t
 

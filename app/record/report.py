@@ -39,6 +39,7 @@ METRIC_ROWS: tuple[tuple[str, str, str], ...] = (
     ("hidden_feelable_completeness", "hidden feelable completeness", "percent"),
     ("hidden_solid_completeness", "hidden solid completeness", "percent"),
     ("topology_ok", "topology", "bool"),
+    ("topology_feelable_ok", "topology (ends a pad can reach)", "bool"),
     ("cable_count", "cables found", "int"),
 )
 RUN_ROWS: tuple[tuple[str, str, str], ...] = (

@@ -38,6 +38,7 @@ TITLES = {
     "hidden_feelable_completeness": "hidden feelable [%]",
     "hidden_solid_completeness": "hidden solid [%]",
     "topology_ok": "topology ok [%]",
+    "topology_feelable_ok": "topology ok, ends a pad can reach [%]",
     "touches": "touches",
     "robot_time_s": "robot time [s]",
     "wall_time_s": "wall time [s]",
@@ -52,6 +53,7 @@ SCALE = {
     "hidden_feelable_completeness": 100.0,
     "hidden_solid_completeness": 100.0,
     "topology_ok": 100.0,
+    "topology_feelable_ok": 100.0,
 }
 
 

@@ -25,7 +25,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from app.bench import METRIC_FIELDS
+from app.bench import BOOL_FIELDS, METRIC_FIELDS
 from app.errors import UsageError
 
 _STR = (
@@ -51,14 +51,14 @@ _STR = (
     "record",
 )
 _INT = ("seed", "attempts", "cable_count", "touches")
-_FLOAT = tuple(f for f in METRIC_FIELDS if f != "topology_ok") + ("robot_time_s", "wall_time_s")
+_FLOAT = tuple(f for f in METRIC_FIELDS if f not in BOOL_FIELDS) + ("robot_time_s", "wall_time_s")
 
 SCHEMA = pa.schema(
     [pa.field(n, pa.string()) for n in _STR]
     + [pa.field(n, pa.int64()) for n in _INT]
     + [pa.field(n, pa.float64()) for n in _FLOAT]
     + [
-        pa.field("topology_ok", pa.bool_()),
+        *(pa.field(n, pa.bool_()) for n in BOOL_FIELDS),
         pa.field("icp_rmse_per_cable_m", pa.list_(pa.float64())),
     ]
 )
@@ -115,7 +115,8 @@ def table_row(
         out[n] = _int(out[n])
     for n in _FLOAT:
         out[n] = _float(out[n])
-    out["topology_ok"] = None if out["topology_ok"] is None else bool(out["topology_ok"])
+    for n in BOOL_FIELDS:
+        out[n] = None if out[n] is None else bool(out[n])
     per = out["icp_rmse_per_cable_m"]
     out["icp_rmse_per_cable_m"] = None if per is None else [_float(v) for v in per]
     return out

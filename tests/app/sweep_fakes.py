@@ -31,6 +31,7 @@ def fake_result(job: dict[str, Any]) -> dict[str, Any]:
             "completeness": 0.9 - (0.1 if off else 0.0),
             "hidden_completeness": 0.5,
             "topology_ok": not off,
+            "topology_feelable_ok": True,
             "cable_count": 1,
         },
         "touches": 20 + k,

@@ -70,6 +70,7 @@ def fake_result(job: dict) -> dict:
             "hidden_feelable_completeness": 0.6,
             "hidden_solid_completeness": 0.2,
             "topology_ok": not paper,
+            "topology_feelable_ok": True,
             "cable_count": 1,
         },
         "touches": 30 if paper else 20,

@@ -58,3 +58,43 @@ def test_solid_flags_of_the_wrong_shape_are_refused():
         evaluate_reconstruction([DETOUR], [TRUTH], truth_hidden=[HIDDEN], truth_solid=[])
     with pytest.raises(ValueError, match="hidden/solid flags"):
         evaluate_reconstruction([DETOUR], [TRUTH], truth_hidden=[HIDDEN], truth_solid=[SOLID[:-1]])
+
+
+@pytest.mark.parametrize("reversed_truth", [False, True])
+def test_an_end_under_a_solid_occluder_is_sought_where_the_cable_goes_under(reversed_truth):
+    """The last 60 mm lie under a block: no pad or camera finds that end, so the
+    feelable topology seeks it where the cable goes under (x = 0.24 m); the strict one
+    still wants the true end, 60 mm on."""
+    solid = X >= 0.24
+    truth, flags = (TRUTH[::-1], solid[::-1]) if reversed_truth else (TRUTH, solid)
+    ends = truth[[0, -1]]
+    model = TRUTH[X <= 0.2405]  # the whole cable up to where it goes under
+    m = evaluate_reconstruction(
+        [model], [truth], truth_hidden=[flags], truth_endpoints=[ends], truth_solid=[flags]
+    )
+    assert not m["topology_ok"] and m["topology_feelable_ok"]
+    pc = m["per_cable"][0]
+    assert max(pc["end_errors_m"]) == pytest.approx(0.06, abs=0.001)
+    assert max(pc["feelable_end_errors_m"]) <= 0.001
+    # a model 20 mm short of where the cable goes under is wrong either way
+    short = TRUTH[X <= 0.22]
+    m = evaluate_reconstruction(
+        [short], [truth], truth_hidden=[flags], truth_endpoints=[ends], truth_solid=[flags]
+    )
+    assert not m["topology_ok"] and not m["topology_feelable_ok"]
+    assert max(m["per_cable"][0]["feelable_end_errors_m"]) == pytest.approx(0.02, abs=0.001)
+
+
+def test_the_feelable_topology_needs_the_right_count_and_no_solid_end_is_the_true_end():
+    # nothing under a solid occluder: both figures agree
+    m = evaluate_reconstruction([TRUTH], [TRUTH], truth_solid=[np.zeros(len(X), bool)])
+    assert m["topology_ok"] and m["topology_feelable_ok"]
+    # one model for two cables
+    other = TRUTH[:101] + [0, 0.1, 0]
+    m = evaluate_reconstruction([TRUTH], [TRUTH, other])
+    assert not m["topology_ok"] and not m["topology_feelable_ok"]
+    # a cable under a block from end to end keeps its true ends
+    m = evaluate_reconstruction([TRUTH[:150]], [TRUTH], truth_solid=[np.ones(len(X), bool)])
+    assert not m["topology_feelable_ok"]
+    none = evaluate_reconstruction([], [])
+    assert none["topology_ok"] and none["topology_feelable_ok"]
