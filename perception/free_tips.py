@@ -6,7 +6,7 @@ cable's cut face (the face's top edge, seen at an angle, lies beyond its foot),
 so a cable's model overshot its true end by about a radius: 2-6 mm in the case
 studies, the largest deviation of each. A chain end whose surroundings ahead lie
 at the support's height (a radius at most, on 90 % of the samples
-from 1.5 to 5 half-widths ahead) is such a free
+from 0.75 to 5 half-widths ahead) is such a free
 tip, and is cut back to where the cable is half a radius thick
 (:func:`perception.instances.clip_tips`, as the 2-D path does). An end ahead of
 which there is something higher (an occluder, another cable over it), no depth,
@@ -26,8 +26,8 @@ from perception.skeleton_graph import SkeletonTrace
 
 SUPPORT_HEIGHT_RADII = 1.0  # ahead of a free tip: no higher than this over the support
 FREE_FRACTION = 0.9  # of the samples ahead that must read so
-AHEAD_HALF_WIDTHS = (1.5, 5.0)  # how far ahead of the tip the samples lie
-AHEAD_SAMPLES = 10
+AHEAD_HALF_WIDTHS = (0.75, 5.0)  # how far ahead of the tip the samples lie
+AHEAD_SAMPLES = 13
 SIDE_HALF_WIDTHS = 1.0  # and this far either side of the tip's line
 MAX_CUT_HALF_WIDTHS = 1.5  # a free tip is cut back by this much arc at most
 MIN_CHAIN_HALF_WIDTHS = 8.0  # shorter chains (fragments) are left whole
@@ -45,9 +45,10 @@ def tip_is_free(
 ) -> bool:
     """Whether the end of ``chain_px`` ((N, 2) ``(u, v)``; its first sample when
     ``at_start``) lies in plain view on the support: the depth on three lines from
-    1.5 to 5 half-widths ahead of it (on its line and one half-width either side)
+    0.75 to 5 half-widths ahead of it (on its line and one half-width either side)
     reads the support's height (see the module doc). The foot of an occluder's wall
-    reads low too, hence the samples reaching up to 5 half-widths."""
+    reads low too, hence the samples reaching up to 5 half-widths; a cable crossing
+    over the end lies right at the tip, hence the first ones so near."""
     tip, out = line_end(np.asarray(chain_px, float), not at_start, 2.0 * half_width_px)
     if not out.any():
         return False

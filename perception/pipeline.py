@@ -370,7 +370,11 @@ def _split_by_cables(
         radius = cable_radius_m(mask, skel, depth_m, K, pose, plane)
     with timer.stage("trace_skeleton"):
         half_width_px = radius_px(mask, skel)  # the trace's, and the split's below
-    stages = cluster_stages(mask, skel, depth_m, K, pose, plane, radius, p, timer, half_width_px)
+    # the split reads the chains as traced, tips and all (a cut tip must not move the
+    # line between two cables); the stages that come back cut free tips (cluster_stages)
+    stages = cluster_stages(
+        mask, skel, depth_m, K, pose, plane, radius, p, timer, half_width_px, cut_tips=False
+    )
     o = stages.ordering
     r_px = max(1.0, half_width_px)
     curves = [
@@ -382,7 +386,7 @@ def _split_by_cables(
     ]
     curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
     if len(curves) < 2:
-        return [mask], stages
+        return [mask], _with_free_tips_cut(stages, depth_m, K, pose, plane, p, timer, half_width_px)
     dist = []
     for c in curves:
         line = np.full(mask.shape, 255, np.uint8)
@@ -610,15 +614,18 @@ def cluster_stages(
     p: VisualParams,
     timer: _Timer | None = None,
     half_width_px: float | None = None,
+    cut_tips: bool = True,
+    trace: SkeletonTrace | None = None,
 ) -> ClusterResult:
-    """One cluster's stages after the skeleton, in the tree's order: trace (default)
+    """One cluster's stages after the skeleton, in the tree's order: trace (default;
+    free tips cut back unless ``cut_tips`` is False; ``trace``: one already made)
     → P_skeleton → P_down → P_proj → the first sort (``half_width_px``: as
     :func:`skeleton_trace` takes it)."""
     timer = timer or _Timer()
-    with timer.stage("trace_skeleton"):
-        trace = skeleton_trace(
-            mask, skel, p, half_width_px, TipView(depth_m, K, pose, plane, radius)
-        )
+    if trace is None:
+        with timer.stage("trace_skeleton"):
+            tips = TipView(depth_m, K, pose, plane, radius) if cut_tips else None
+            trace = skeleton_trace(mask, skel, p, half_width_px, tips)
     with timer.stage("to_point_cloud"):
         p_skel = image_to_point_cloud(skel, trace, depth_m, K, pose, plane, radius, p)
     with timer.stage("downsample_filter"):
@@ -629,6 +636,49 @@ def cluster_stages(
         ordering = endpoints_detection(p_proj, plane, p)
     return ClusterResult(
         mask, skel, radius, p_skel.points, p_down.points, p_proj.points, ordering, trace
+    )
+
+
+def _with_free_tips_cut(
+    stages: ClusterResult,
+    depth_m: np.ndarray | None,
+    K: np.ndarray,
+    pose: np.ndarray,
+    plane: Plane,
+    p: VisualParams,
+    timer: _Timer,
+    half_width_px: float,
+) -> ClusterResult:
+    """``stages`` (made with ``cut_tips=False``) as :func:`cluster_stages` makes them:
+    the same, unless a free tip is cut, when the stages after the trace are made again
+    (``half_width_px``: the trace's)."""
+    if stages.trace is None or depth_m is None:
+        return stages
+    with timer.stage("trace_skeleton"):
+        cut = clip_free_tips(
+            stages.trace,
+            stages.mask,
+            depth_m,
+            K,
+            pose,
+            plane,
+            half_width_px,
+            stages.radius_m,
+            p.instance_params(),
+        )
+    if all(len(a) == len(b) for a, b in zip(cut.chains, stages.trace.chains, strict=True)):
+        return stages  # no tip was free
+    return cluster_stages(
+        stages.mask,
+        stages.skeleton,
+        depth_m,
+        K,
+        pose,
+        plane,
+        stages.radius_m,
+        p,
+        timer,
+        trace=cut,
     )
 
 

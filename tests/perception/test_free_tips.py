@@ -130,3 +130,83 @@ def test_a_tip_without_depth_ahead_or_at_the_border_is_not_free(depth_kind):
         chain = chain - chain[0] + np.array([2.0, 2.0])  # the tip at the image's corner
     free = tip_is_free(chain, True, depth, frame.K, frame.world_T_camera, plane, r, 0.003)
     assert free is False
+
+
+def test_cutting_free_tips_never_moves_the_line_between_two_cables(monkeypatch):
+    """random_1004: two cables of one colour in one colour cluster, split by their traced
+    chains. The split reads the chains as traced: with a free tip cut there, the pixels
+    near the other cable's end went to the wrong cable and a model lost 15 mm of it."""
+    from perception.cloud import arc_length
+    from robot.sim.random_scene import generate
+
+    scene = generate(1004)
+    renderer = Renderer(World.from_scene(scene))
+    pose = scene.camera.world_T_camera
+    pose = pose() if callable(pose) else pose
+    frame = renderer.render(pose)
+
+    def split():
+        res = run_visual_pipeline(frame.rgb, frame.depth_m, frame.K, frame.world_T_camera)
+        return res.clusters.masks, [c.points for c in res.cables]
+
+    masks, points = split()
+    monkeypatch.setattr(pipeline, "clip_free_tips", lambda trace, *a, **k: trace)
+    masks_uncut, points_uncut = split()
+    assert len(masks) == len(masks_uncut) == 2 and len(points) == len(points_uncut)
+    assert all(np.array_equal(a, b) for a, b in zip(masks, masks_uncut, strict=True))
+    # the cut moves the cables' free ends only, by 1.5 half-widths (under 7 mm) at most
+    for a, b in zip(points, points_uncut, strict=True):
+        assert abs(arc_length(a)[-1] - arc_length(b)[-1]) <= 2 * 0.007
+
+
+def test_an_end_under_another_cable_is_not_free():
+    """A black cable's end lies under a blue cable laid across it: the chain ends at the
+    blue cable's edge, which is no cut; its far end, in the open, is free."""
+    scene = scene_from_dict(
+        {
+            "name": "end_under_cable",
+            "seed": 7,
+            "plane": {"center": [0.42, 0.0, 0.1], "rpy_deg": [0.0, 0.0, 90.0], "size": [0.4, 0.3]},
+            "cables": [
+                {
+                    "name": "black",
+                    "control_points": [[0.03, -0.06], [0.03, 0.0], [0.03, 0.045]],
+                    "radius": RADIUS_M,
+                    "color": [22, 22, 24],
+                },
+                {
+                    "name": "blue",
+                    "control_points": [[-0.05, 0.045], [0.03, 0.045], [0.11, 0.045]],
+                    "radius": RADIUS_M,
+                    "color": [30, 70, 170],
+                },
+            ],
+            "camera": {"position": [0.42, 0.0, 0.52], "look_at": [0.42, 0.0, 0.1]},
+        },
+        "test",
+    )
+    renderer = Renderer(World.from_scene(scene))
+    pose = scene.camera.world_T_camera
+    pose = pose() if callable(pose) else pose
+    frame = renderer.render(pose)
+    truth = compute_ground_truth(renderer, pose).cables[0]
+    res = run_visual_pipeline(frame.rgb, frame.depth_m, frame.K, frame.world_T_camera)
+    black = min(
+        res.cluster_results,
+        key=lambda c: np.median(
+            np.linalg.norm(c.points_proj[:, None] - truth.centerline[None], axis=2).min(1)
+        ),
+    )
+    skel = skeletonize(black.mask)
+    r = radius_px(black.mask, skel)
+    chain = max(trace_skeleton(skel, r).chains, key=len)
+    free = [
+        tip_is_free(chain, s, frame.depth_m, frame.K, frame.world_T_camera, res.plane, r, RADIUS_M)
+        for s in (True, False)
+    ]
+    # which chain end lies at the open tip (nearest the true end at the plane's v = -0.06)
+    ends_w = black.points_skeleton[[0, -1]] if len(black.points_skeleton) else None
+    assert ends_w is not None
+    open_end = int(np.argmin(np.linalg.norm(ends_w - truth.centerline[0], axis=1)))
+    assert sorted(free) == [False, True]
+    assert free[open_end] is True
