@@ -16,6 +16,8 @@ the tactile exploration starts from that end.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from perception.deprojection import deproject_pixels
@@ -33,22 +35,27 @@ MAX_CUT_HALF_WIDTHS = 1.5  # a free tip is cut back by this much arc at most
 MIN_CHAIN_HALF_WIDTHS = 8.0  # shorter chains (fragments) are left whole
 
 
-def tip_is_free(
-    chain_px: np.ndarray,
-    at_start: bool,
-    depth_m: np.ndarray,
-    K: np.ndarray,
-    camera_pose: np.ndarray,
-    plane: Plane,
-    half_width_px: float,
-    radius_m: float,
-) -> bool:
+@dataclass(frozen=True)
+class TipView:
+    """What tells a free tip: the frame's depth (m; None: no depth, nothing is cut), the
+    intrinsics, the camera pose (world), the support plane and the cable radius (m)."""
+
+    depth_m: np.ndarray | None
+    K: np.ndarray
+    pose: np.ndarray
+    plane: Plane
+    radius_m: float
+
+
+def tip_is_free(chain_px: np.ndarray, at_start: bool, view: TipView, half_width_px: float) -> bool:
     """Whether the end of ``chain_px`` ((N, 2) ``(u, v)``; its first sample when
     ``at_start``) lies in plain view on the support: the depth on three lines from
     0.75 to 5 half-widths ahead of it (on its line and one half-width either side)
     reads the support's height (see the module doc). The foot of an occluder's wall
     reads low too, hence the samples reaching up to 5 half-widths; a cable crossing
     over the end lies right at the tip, hence the first ones so near."""
+    if view.depth_m is None:
+        return False
     tip, out = line_end(np.asarray(chain_px, float), not at_start, 2.0 * half_width_px)
     if not out.any():
         return False
@@ -56,27 +63,23 @@ def tip_is_free(
     along = np.linspace(*AHEAD_HALF_WIDTHS, AHEAD_SAMPLES) * half_width_px
     across = np.array([-1.0, 0.0, 1.0]) * SIDE_HALF_WIDTHS * half_width_px
     ahead = (tip + along[:, None, None] * out + across[None, :, None] * side).reshape(-1, 2)
-    h, w = depth_m.shape
+    h, w = view.depth_m.shape
     inside = (
         (ahead[:, 0] >= 0) & (ahead[:, 1] >= 0) & (ahead[:, 0] <= w - 1) & (ahead[:, 1] <= h - 1)
     )
     if not inside.all():
         return False  # the cable may go on out of the image
-    d = deproject_pixels(ahead, depth_m, K, camera_pose, plane)
-    height = plane.signed_distance(d.points)
-    support = ~d.from_plane & (np.abs(height) <= SUPPORT_HEIGHT_RADII * radius_m)
+    d = deproject_pixels(ahead, view.depth_m, view.K, view.pose, view.plane)
+    height = view.plane.signed_distance(d.points)
+    support = ~d.from_plane & (np.abs(height) <= SUPPORT_HEIGHT_RADII * view.radius_m)
     return bool(support.mean() >= FREE_FRACTION)
 
 
 def clip_free_tips(
     trace: SkeletonTrace,
     mask: np.ndarray,
-    depth_m: np.ndarray,
-    K: np.ndarray,
-    camera_pose: np.ndarray,
-    plane: Plane,
+    view: TipView,
     half_width_px: float,
-    radius_m: float,
     params: InstanceParams | None = None,
 ) -> SkeletonTrace:
     """``trace`` with each chain's free tips (:func:`tip_is_free`) cut back to where
@@ -89,9 +92,7 @@ def clip_free_tips(
             and row_norms(np.diff(chain, axis=0)).sum() >= MIN_CHAIN_HALF_WIDTHS * half_width_px
         )
         ends = tuple(
-            long_enough
-            and tip_is_free(chain, s, depth_m, K, camera_pose, plane, half_width_px, radius_m)
-            for s in (True, False)
+            long_enough and tip_is_free(chain, s, view, half_width_px) for s in (True, False)
         )
         if any(ends):
             cut = MAX_CUT_HALF_WIDTHS * half_width_px

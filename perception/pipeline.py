@@ -63,7 +63,7 @@ from perception.deprojection import (
     to_world,
     valid_depth,
 )
-from perception.free_tips import clip_free_tips
+from perception.free_tips import TipView, clip_free_tips
 from perception.instances import (
     CableInstances,
     InstanceParams,
@@ -481,18 +481,6 @@ class StageCloud:
         return cls(np.vstack(chains) if chains else np.zeros((0, 3)), chains)
 
 
-@dataclass(frozen=True)
-class TipView:
-    """What :func:`skeleton_trace` needs to tell a free tip: the frame's depth (None:
-    no clipping), intrinsics, camera pose, the support plane and the cable radius (m)."""
-
-    depth_m: np.ndarray | None
-    K: np.ndarray
-    pose: np.ndarray
-    plane: Plane
-    radius_m: float
-
-
 def skeleton_trace(
     mask: np.ndarray,
     skel: np.ndarray,
@@ -512,17 +500,7 @@ def skeleton_trace(
     trace = trace_skeleton(skel, r)
     if tips is None or tips.depth_m is None:
         return trace
-    return clip_free_tips(
-        trace,
-        mask,
-        tips.depth_m,
-        tips.K,
-        tips.pose,
-        tips.plane,
-        r,
-        tips.radius_m,
-        p.instance_params(),
-    )
+    return clip_free_tips(trace, mask, tips, r, p.instance_params())
 
 
 def image_to_point_cloud(
@@ -655,17 +633,8 @@ def _with_free_tips_cut(
     if stages.trace is None or depth_m is None:
         return stages
     with timer.stage("trace_skeleton"):
-        cut = clip_free_tips(
-            stages.trace,
-            stages.mask,
-            depth_m,
-            K,
-            pose,
-            plane,
-            half_width_px,
-            stages.radius_m,
-            p.instance_params(),
-        )
+        view = TipView(depth_m, K, pose, plane, stages.radius_m)
+        cut = clip_free_tips(stages.trace, stages.mask, view, half_width_px, p.instance_params())
     if all(len(a) == len(b) for a, b in zip(cut.chains, stages.trace.chains, strict=True)):
         return stages  # no tip was free
     return cluster_stages(

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from perception import pipeline
-from perception.free_tips import tip_is_free
+from perception.free_tips import TipView, tip_is_free
 from perception.pipeline import VisualParams, run_visual_pipeline
 from perception.plane import Plane
 from perception.skeleton import radius_px, skeletonize
@@ -99,7 +99,9 @@ def test_an_end_under_a_box_is_left_where_vision_loses_the_cable():
     plane = res.plane
     radius = res.cluster_results[0].radius_m
     free = [
-        tip_is_free(chain, s, frame.depth_m, frame.K, frame.world_T_camera, plane, r, radius)
+        tip_is_free(
+            chain, s, TipView(frame.depth_m, frame.K, frame.world_T_camera, plane, radius), r
+        )
         for s in (True, False)
     ]
     # one end is in plain view, the other goes on under the box
@@ -128,7 +130,7 @@ def test_a_tip_without_depth_ahead_or_at_the_border_is_not_free(depth_kind):
         depth[:] = np.nan  # no depth anywhere: nothing says the tip is free
     else:
         chain = chain - chain[0] + np.array([2.0, 2.0])  # the tip at the image's corner
-    free = tip_is_free(chain, True, depth, frame.K, frame.world_T_camera, plane, r, 0.003)
+    free = tip_is_free(chain, True, TipView(depth, frame.K, frame.world_T_camera, plane, 0.003), r)
     assert free is False
 
 
@@ -201,7 +203,9 @@ def test_an_end_under_another_cable_is_not_free():
     r = radius_px(black.mask, skel)
     chain = max(trace_skeleton(skel, r).chains, key=len)
     free = [
-        tip_is_free(chain, s, frame.depth_m, frame.K, frame.world_T_camera, res.plane, r, RADIUS_M)
+        tip_is_free(
+            chain, s, TipView(frame.depth_m, frame.K, frame.world_T_camera, res.plane, RADIUS_M), r
+        )
         for s in (True, False)
     ]
     # which chain end lies at the open tip (nearest the true end at the plane's v = -0.06)
