@@ -87,12 +87,13 @@ def clip_free_tips(
     p = params or InstanceParams()
     chains, bridged = [], []
     for chain, flags in zip(trace.chains, trace.bridged, strict=True):
-        long_enough = (
+        long_enough = bool(
             len(chain) >= 2
             and row_norms(np.diff(chain, axis=0)).sum() >= MIN_CHAIN_HALF_WIDTHS * half_width_px
         )
-        ends = tuple(
-            long_enough and tip_is_free(chain, s, view, half_width_px) for s in (True, False)
+        ends = (
+            long_enough and tip_is_free(chain, True, view, half_width_px),
+            long_enough and tip_is_free(chain, False, view, half_width_px),
         )
         if any(ends):
             cut = MAX_CUT_HALF_WIDTHS * half_width_px
