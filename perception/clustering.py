@@ -107,7 +107,7 @@ def cluster_cables(
         else:
             merged.append(c)
     cent = np.asarray(merged)
-    d = np.linalg.norm((feats * w)[:, None, :] - cent[None, :, :], axis=2)
+    d = _distances(feats * w, cent)
     sizes = np.bincount(np.argmin(d, axis=1), minlength=cent.shape[0])
     keep = sizes >= min_cluster_px
     if not keep.any():
@@ -127,6 +127,18 @@ def cluster_cables(
     if fragment_extent_px:
         clusters = absorb_fragments(clusters, fragment_extent_px)
     return clusters
+
+
+def _distances(x: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x[:, None, :] - centres[None, :, :], axis=2)`` of (N, 3) points
+    and (C, 3) centres, the very same numbers (the squares summed in the same order),
+    one centre at a time: no (N, C, 3) temporaries."""
+    out = np.empty((x.shape[0], centres.shape[0]), np.result_type(x, centres))
+    for j, c in enumerate(centres):
+        diff = x - c
+        diff *= diff
+        out[:, j] = diff[:, 0] + diff[:, 1] + diff[:, 2]
+    return np.sqrt(out, out=out)
 
 
 def cable_half_width_px(mask: np.ndarray) -> float:
@@ -218,6 +230,26 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
     return Clusters([masks[i] for i in keep], clusters.centres_lab[keep])
 
 
+def _grown_box(m: np.ndarray, pad: int) -> tuple[slice, slice] | None:
+    """The bounding box of a bool mask's pixels grown by ``pad`` pixels (within the
+    image), as slices; None when the mask is empty."""
+    box = bounding_box(m)
+    if box is None:
+        return None
+    r0, c0, r1, c1 = box
+    return np.s_[max(0, r0 - pad) : r1 + 1 + pad, max(0, c0 - pad) : c1 + 1 + pad]
+
+
+def _dilated(m: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """``cv2.dilate(m, k) > 0`` of a bool mask, on its bounding box grown by the kernel's
+    reach (outside it the dilation is empty): the same pixels, a smaller image."""
+    out = np.zeros(m.shape, bool)
+    box = _grown_box(m, k.shape[0] // 2)
+    if box is not None:
+        out[box] = dilate_mask(as_uint8(m[box]), k) > 0
+    return out
+
+
 def merge_embedded(
     clusters: Clusters,
     ring_px: int = 3,
@@ -250,19 +282,7 @@ def merge_embedded(
     k_ring = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1,) * 2)
     k_width = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * width + 1,) * 2)
 
-    def dilated(m: np.ndarray, k: np.ndarray) -> np.ndarray:
-        """``cv2.dilate(m, k) > 0``, on the mask's bounding box grown by the kernel's
-        reach (outside it the dilation is empty): the same pixels, a smaller image."""
-        m8 = m.astype(np.uint8)
-        x, y, bw, bh = cv2.boundingRect(m8)
-        out = np.zeros(m.shape, bool)
-        if bw and bh:
-            r = k.shape[0] // 2
-            box = np.s_[max(0, y - r) : y + bh + r, max(0, x - r) : x + bw + r]
-            out[box] = dilate_mask(m8[box], k) > 0
-        return out
-
-    near = [dilated(m, k_width) for m in sub]
+    near = [_dilated(m, k_width) for m in sub]
     changed = True
     while changed and len(sub) > 1:
         changed = False
@@ -271,7 +291,7 @@ def merge_embedded(
             a, n_a = sub[i], sizes[i]
             if n_a == 0:
                 continue
-            ring = dilated(a, k_ring) & ~a
+            ring = _dilated(a, k_ring) & ~a
             best = None
             for j in range(len(sub)):
                 if j == i or sizes[j] < n_a:
@@ -324,7 +344,7 @@ class _Seams:
         r_open = max(2, int(round(0.4 * half_width_px)))
         k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
         k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
-        near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+        near = [_dilated(m, k_touch) for m in sub]
         return _Seams(union, (y0, x0, y1, x1), sub, k_open, near)
 
 
@@ -358,13 +378,16 @@ def give_blended_seams(
     cent = np.asarray(clusters.centres_lab, float) * w
     moves: list[tuple[int, tuple[slice, slice], np.ndarray, int, int]] = []
     for k, m in enumerate(sub):
-        m8 = m.astype(np.uint8)
-        thin = m & ~(cv2.morphologyEx(m8, cv2.MORPH_OPEN, k_open) > 0)
+        crop = _grown_box(m, k_open.shape[0] // 2 + 1)  # the opening's reach: its pieces
+        if crop is None:
+            continue
+        oy, ox = crop[0].start, crop[1].start
+        thin = m[crop] & ~(cv2.morphologyEx(as_uint8(m[crop]), cv2.MORPH_OPEN, k_open) > 0)
         n, labels, stats = components_with_stats(thin)
         for c in range(1, n):  # each piece within its bounding box
             bx, by, bw, bh = (int(v) for v in stats[c, :4])
-            box = np.s_[by : by + bh, bx : bx + bw]
-            piece = labels[box] == c
+            piece = labels[by : by + bh, bx : bx + bw] == c
+            box = np.s_[oy + by : oy + by + bh, ox + bx : ox + bx + bw]  # in the sub
             others = [j for j in range(len(sub)) if j != k and (piece & near[j][box]).any()]
             if len(others) < 2:
                 continue
@@ -424,15 +447,22 @@ def give_edge_slivers(
     y0, x0, y1, x1 = seams.box
     moves: list[tuple[int, tuple[slice, slice], np.ndarray, int]] = []
     for k, m in enumerate(sub):
-        body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
-        _, parts = cv2.connectedComponents(m.astype(np.uint8), connectivity=8)
-        part_px = np.bincount(parts.ravel())
-        n, labels, stats = components_with_stats(m & ~body)
+        # the cluster's box grown by the opening's reach: its opening and pieces there
+        crop = _grown_box(m, k_open.shape[0] // 2 + 1)
+        if crop is None:
+            continue
+        mc = as_uint8(m[crop])
+        oy, ox = crop[0].start, crop[1].start
+        body = cv2.morphologyEx(mc, cv2.MORPH_OPEN, k_open) > 0
+        _, parts, part_stats = components_with_stats(mc)
+        n, labels, stats = components_with_stats(m[crop] & ~body)
         for c in range(1, n):
             x, y, w, h, size = stats[c]
-            win = (slice(y, y + h), slice(x, x + w))  # the piece's box (near: within it)
-            piece = labels[win] == c
-            whole = part_px[parts[win][piece]].max()  # the piece's connected part of the cluster
+            local = (slice(y, y + h), slice(x, x + w))  # the piece's box in the crop
+            win = (slice(oy + y, oy + y + h), slice(ox + x, ox + x + w))  # in the sub
+            piece = labels[local] == c
+            # the piece's connected part of the cluster
+            whole = part_stats[parts[local][piece], cv2.CC_STAT_AREA].max()
             if whole - size > max_own * size:
                 continue  # an appendage of the cluster's own body (a tapering tip)
             along = [

@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 from synth_scenes import curve_px, make_scene
 
-from perception.clustering import cable_half_width_px
+from perception.clustering import (
+    Clusters,
+    _dilated,
+    _distances,
+    _to_segment,
+    cable_half_width_px,
+    give_blended_seams,
+    give_edge_slivers,
+)
 from perception.deprojection import _row_nanmedian, has_valid_depth, valid_depth
 from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
 from perception.segment_classical import _filled, _median_u8
@@ -120,3 +128,177 @@ def test_cable_half_width_is_that_of_any_crop_holding_the_mask(seed):
     assert got == old(16) == old(4) == old(200)
     with pytest.raises(ValueError, match="no pixel"):
         cable_half_width_px(np.zeros((5, 5), bool))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 9, 1000, 8193])
+@pytest.mark.parametrize("c", [1, 2, 5])
+def test_distances_are_numpys_norm(n, c):
+    """The per-centre distances are np.linalg.norm's over the broadcast differences."""
+    rng = np.random.default_rng(n * 10 + c)
+    w = np.array([0.35, 1.0, 1.0], np.float32)
+    x = rng.integers(0, 256, (n, 3)).astype(np.float32) * w
+    for cent in ((rng.random((c, 3)) * 255).astype(np.float32), rng.random((c, 3)) * 255):
+        want = np.linalg.norm(x[:, None, :] - cent[None, :, :], axis=2)
+        got = _distances(x, cent)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def _random_partition(rng: np.random.Generator, shape=(120, 190), k=3) -> list[np.ndarray]:
+    """k disjoint cluster masks: thick random strokes, each cluster's edge grown a pixel
+    or two into the others in places (the slivers the seam repairs look for)."""
+    label = np.zeros(shape, np.uint8)
+    for i in range(1, k + 1):
+        for _ in range(2):
+            p0, p1 = rng.integers(0, shape[::-1], 2), rng.integers(0, shape[::-1], 2)
+            cv2.line(label, tuple(map(int, p0)), tuple(map(int, p1)), i, int(rng.integers(4, 16)))
+    for i in range(1, k + 1):
+        grown = cv2.dilate((label == i).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        label[grown & (label > 0) & (rng.random(shape) < 0.7)] = i
+    label[rng.random(shape) < 0.01] = 0
+    return [label == i for i in range(1, k + 1)]
+
+
+def _edge_slivers_whole_box(clusters, touch_px=2, min_along=0.6, max_own=0.3):
+    """give_edge_slivers as it was: every cluster's opening and pieces on the union's box."""
+    masks = [np.asarray(m, dtype=bool) for m in clusters.masks]
+    if len(masks) < 2:
+        return clusters
+    union = np.logical_or.reduce(masks)
+    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    pad = touch_px + 2
+    y0, x0 = max(0, by - pad), max(0, bx - pad)
+    y1, x1 = by + bh + pad, bx + bw + pad
+    sub = [m[y0:y1, x0:x1].copy() for m in masks]
+    hw = cable_half_width_px(union)
+    r_open = max(2, int(round(0.4 * hw)))
+    k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
+    k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+    near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+    moves = []
+    for k, m in enumerate(sub):
+        body = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0
+        _, parts = cv2.connectedComponents(m.astype(np.uint8), connectivity=8)
+        part_px = np.bincount(parts.ravel())
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            (m & ~body).astype(np.uint8), connectivity=8
+        )
+        for c in range(1, n):
+            x, y, w, h, size = stats[c]
+            win = (slice(y, y + h), slice(x, x + w))
+            piece = labels[win] == c
+            if part_px[parts[win][piece]].max() - size > max_own * size:
+                continue
+            along = [
+                np.count_nonzero(piece & near[j][win]) / size if j != k else 0.0
+                for j in range(len(sub))
+            ]
+            j = int(np.argmax(along))
+            if along[j] >= min_along and sum(a > 0 for a in along) == 1:
+                moves.append((k, win, piece, j))
+    for k, win, piece, j in moves:
+        sub[k][win] &= ~piece
+        sub[j][win] |= piece
+    out = []
+    for m in sub:
+        full = np.zeros(union.shape, dtype=bool)
+        full[y0:y1, x0:x1] = m
+        out.append(full)
+    keep = [i for i, m in enumerate(out) if m.any()]
+    return Clusters([out[i] for i in keep], np.asarray(clusters.centres_lab)[keep])
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_edge_slivers_on_each_clusters_box_are_those_on_the_unions_box(seed):
+    """Each cluster opened and labelled on its own box (grown by the opening's reach)
+    gives the moves the union's box gave: the same masks, in the same order."""
+    rng = np.random.default_rng(seed)
+    masks = _random_partition(rng, k=2 + seed % 3)
+    if seed % 4 == 0:
+        masks[0][:3, :] = True  # a cluster on the image's edge
+        for m in masks[1:]:
+            m[:3, :] = False
+    clusters = Clusters(masks, np.zeros((len(masks), 3)))
+    want = _edge_slivers_whole_box(clusters)
+    got = give_edge_slivers(clusters)
+    assert len(got.masks) == len(want.masks)
+    assert all(np.array_equal(g, w) for g, w in zip(got.masks, want.masks, strict=True))
+    assert np.array_equal(got.centres_lab, want.centres_lab)
+
+
+@pytest.mark.parametrize("radius", [1, 2, 9])
+def test_dilated_on_the_masks_box_is_cv2_dilate(radius):
+    rng = np.random.default_rng(radius)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1,) * 2)
+    for m in _random_partition(rng, k=3) + [np.zeros((20, 30), bool)]:
+        sub = m[5:-7, 3:]  # a view, as the seams' crops are
+        want = cv2.dilate(sub.astype(np.uint8), k) > 0
+        assert np.array_equal(_dilated(sub, k), want)
+
+
+def _blended_seams_whole_box(clusters, rgb, lightness_weight=0.35, touch_px=2):
+    """give_blended_seams as it was: every cluster's opening and pieces on the union's box."""
+    masks = [np.asarray(m, dtype=bool) for m in clusters.masks]
+    if len(masks) < 3:
+        return clusters
+    union = np.logical_or.reduce(masks)
+    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    pad = touch_px + 2
+    y0, x0 = max(0, by - pad), max(0, bx - pad)
+    y1, x1 = by + bh + pad, bx + bw + pad
+    sub = [m[y0:y1, x0:x1].copy() for m in masks]
+    r_open = max(2, int(round(0.4 * cable_half_width_px(union))))
+    k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
+    k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
+    near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
+    w = np.array([lightness_weight, 1.0, 1.0])
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y1, x0:x1], np.uint8), cv2.COLOR_RGB2LAB)
+    cent = np.asarray(clusters.centres_lab, float) * w
+    moves = []
+    for k, m in enumerate(sub):
+        thin = m & ~(cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_OPEN, k_open) > 0)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            thin.astype(np.uint8), connectivity=8
+        )
+        for c in range(1, n):
+            bx, by, bw, bh = (int(v) for v in stats[c, :4])
+            box = np.s_[by : by + bh, bx : bx + bw]
+            piece = labels[box] == c
+            others = [j for j in range(len(sub)) if j != k and (piece & near[j][box]).any()]
+            if len(others) < 2:
+                continue
+            x = lab[box][piece].astype(float).mean(axis=0) * w
+            best = min(
+                (_to_segment(x, cent[i], cent[j]), i, j) for i in others for j in others if i < j
+            )
+            if best[0] < float(np.linalg.norm(x - cent[k])):
+                moves.append((k, box, piece, best[1], best[2]))
+    if not moves:
+        return clusters
+    dist = [cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) for m in sub]
+    for k, box, piece, i, j in moves:
+        to_i = piece & (dist[i][box] <= dist[j][box])
+        sub[k][box] &= ~piece
+        sub[i][box] |= to_i
+        sub[j][box] |= piece & ~to_i
+    out = []
+    for m in sub:
+        full = np.zeros(union.shape, dtype=bool)
+        full[y0:y1, x0:x1] = m
+        out.append(full)
+    return Clusters(out, clusters.centres_lab)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_blended_seams_on_each_clusters_box_are_those_on_the_unions_box(seed):
+    """The seams' pieces found on each cluster's own box move as they did on the union's."""
+    rng = np.random.default_rng(100 + seed)
+    masks = _random_partition(rng, k=3 + seed % 2)
+    rgb = rng.integers(0, 256, (*masks[0].shape, 3)).astype(np.uint8)
+    cent = rng.random((len(masks), 3)) * 255
+    for i, m in enumerate(masks):  # each cluster about its centre's colour, blends between
+        rgb[m] = cv2.cvtColor(cent[i].astype(np.uint8)[None, None], cv2.COLOR_LAB2RGB)[0, 0]
+    rgb = cv2.GaussianBlur(rgb, (5, 5), 0)
+    clusters = Clusters(masks, cent)
+    want = _blended_seams_whole_box(clusters, rgb)
+    got = give_blended_seams(clusters, rgb)
+    assert all(np.array_equal(g, w) for g, w in zip(got.masks, want.masks, strict=True))
