@@ -36,13 +36,17 @@ from perception.plane import Plane, fit_plane
 from perception.segmentation import DEFAULT_PROMPT, SegmentationResult, check_rgbd
 
 
-def _median_u8(values: np.ndarray) -> np.ndarray:
-    """``np.median(values, axis=0)`` of (N, C) uint8 values (float64, the mean of the two
-    middle values for even N) from each column's 256-bin histogram instead of a sort."""
-    n = values.shape[0]
-    out = np.empty(values.shape[1])
-    for c in range(values.shape[1]):
-        cum = np.cumsum(np.bincount(values[:, c], minlength=256))
+def _masked_median_u8(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``np.median(image[mask], axis=0)`` of an (H, W, C) uint8 image's pixels under a
+    bool mask with a pixel set (float64, the mean of the two middle values for an even
+    count), from each channel's masked 256-bin histogram (``cv2.calcHist``: no listing
+    of the pixels, no sort)."""
+    img = np.ascontiguousarray(image, dtype=np.uint8)
+    m = as_uint8(mask)
+    n = cv2.countNonZero(m)
+    out = np.empty(img.shape[2])
+    for c in range(img.shape[2]):
+        cum = np.cumsum(cv2.calcHist([img], [c], m, [256], [0, 256]).ravel().astype(np.int64))
         lo = int(np.searchsorted(cum, (n - 1) // 2, side="right"))
         hi = int(np.searchsorted(cum, n // 2, side="right"))
         out[c] = (lo + hi) / 2
@@ -117,7 +121,7 @@ class ClassicalSegmenter:
         plane_px = valid_f & (abs_h < min(h_thr, self.ransac_threshold_m))
         stat_sub = plane_px[::4, ::4]
         lab_sub = lab[::4, ::4]
-        ref = _median_u8(lab_sub[stat_sub] if stat_sub.any() else lab_sub.reshape(-1, 3))
+        ref = _masked_median_u8(lab_sub, stat_sub if stat_sub.any() else np.ones_like(stat_sub))
         de2 = self._delta_e_squared(lab, ref)
         de_plane = np.sqrt(de2[::4, ::4][stat_sub] if stat_sub.any() else de2[::4, ::4].ravel())
         med = float(np.median(de_plane))
@@ -225,11 +229,14 @@ class ClassicalSegmenter:
     def _delta_e_squared(lab: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Squared Lab distance (8-bit Lab units) of every pixel to ``ref``."""
         r = np.round(np.asarray(ref, dtype=np.float64))
-        # |v - r| per channel (8-bit, exact), its square in float32 (exact), then the
-        # channels summed: cheaper than a 3-channel lookup table of the squares
+        # |v - r| per channel (8-bit, exact), its square added into a float32 image one
+        # channel at a time (integers below 2**24: exact in any order), no 3-channel
+        # float image of the squares
         diff = cv2.absdiff(np.asarray(lab, dtype=np.uint8), np.append(r[:3], 0.0))  # a Scalar
-        squares = cv2.multiply(diff, diff, dtype=cv2.CV_32F)
-        return cv2.transform(squares, np.ones((1, 3), np.float32))
+        out = np.zeros(diff.shape[:2], np.float32)
+        for channel in cv2.split(diff):  # the squares added one channel at a time
+            cv2.accumulateSquare(channel, out)
+        return out
 
     @staticmethod
     def _height_map(depth: np.ndarray, K: np.ndarray, plane: Plane) -> np.ndarray:

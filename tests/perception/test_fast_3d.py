@@ -22,7 +22,7 @@ from perception.clustering import (
 )
 from perception.deprojection import _row_nanmedian, has_valid_depth, valid_depth
 from perception.pipeline import VisualParams, process_cluster, run_visual_pipeline
-from perception.segment_classical import _filled, _median_u8
+from perception.segment_classical import _filled, _masked_median_u8
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -42,12 +42,17 @@ def test_row_nanmedian_is_numpys_nanmedian(seed):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 57, 1000])
-def test_median_u8_is_numpys_median(n):
+def test_masked_median_u8_is_numpys_median(n):
     rng = np.random.default_rng(n)
     for top in (1, 2, 17, 256):  # few values (ties) to the full range
-        v = rng.integers(0, top, (n, 3)).astype(np.uint8)
-        got, want = _median_u8(v), np.median(v, axis=0)
-        assert got.dtype == want.dtype and np.array_equal(got, want)
+        img = rng.integers(0, top, (40, 30, 3)).astype(np.uint8)
+        mask = np.zeros((40, 30), bool)
+        mask.ravel()[rng.choice(mask.size, min(n, mask.size), replace=False)] = True
+        strided = mask[::3, ::2].copy()  # a strided view of the image, as the segmenter's
+        strided[0, 0] = True
+        for im, m in ((img, mask), (img[::3, ::2], strided)):
+            got, want = _masked_median_u8(im, m), np.median(im[m], axis=0)
+            assert got.dtype == want.dtype and np.array_equal(got, want)
 
 
 def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
