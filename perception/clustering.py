@@ -18,7 +18,13 @@ import cv2
 import hdbscan
 import numpy as np
 
-from perception.pixels import as_uint8, bounding_box, components_with_stats, dilate_mask
+from perception.pixels import (
+    as_uint8,
+    bounding_box,
+    bounding_rect,
+    components_with_stats,
+    dilate_mask,
+)
 
 
 @dataclass(frozen=True)
@@ -60,7 +66,7 @@ def cluster_cables(
         raise ValueError(
             f"shape mismatch: rgb has shape {rgb.shape} but cable_mask has shape {mask.shape}"
         )
-    bx, by, bw, bh = cv2.boundingRect(as_uint8(mask))
+    bx, by, bw, bh = bounding_rect(mask)
     if bw == 0 or bh == 0:
         return Clusters([], np.zeros((0, 3)))
     pad = blur_px + contour_px + 2
@@ -198,7 +204,7 @@ def absorb_fragments(clusters: Clusters, max_extent_px: float, touch_px: int = 3
         return clusters
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     for i in range(len(masks)):
-        ox, oy, bw, bh = cv2.boundingRect(as_uint8(masks[i]))
+        ox, oy, bw, bh = bounding_rect(masks[i])
         if bw == 0 or bh == 0:
             continue
         crop = masks[i][oy : oy + bh, ox : ox + bw].astype(np.uint8)
@@ -270,7 +276,7 @@ def merge_embedded(
     if len(masks) < 2:
         return clusters
     union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
+    bx, by, bw, bh = bounding_rect(union)
     if bw == 0 or bh == 0:
         return clusters
     y0, x0 = max(0, by - 16), max(0, bx - 16)
@@ -334,7 +340,7 @@ class _Seams:
     @staticmethod
     def of(masks: list[np.ndarray], touch_px: int, half_width_px: float | None) -> _Seams:
         union = np.logical_or.reduce(masks)
-        bx, by, bw, bh = cv2.boundingRect(as_uint8(union))
+        bx, by, bw, bh = bounding_rect(union)
         pad = touch_px + 2
         y0, x0 = max(0, by - pad), max(0, bx - pad)
         y1, x1 = by + bh + pad, bx + bw + pad

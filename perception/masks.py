@@ -13,7 +13,7 @@ import warnings
 import cv2
 import numpy as np
 
-from perception.pixels import as_uint8
+from perception.pixels import as_uint8, bounding_rect
 
 
 class NonBinaryMaskWarning(UserWarning):
@@ -120,7 +120,7 @@ def process_cable_mask(
     """The paper's MaskProcessing for the cable mask: blur, then contour removal
     (computed on the mask's bounding box)."""
     m = binarize(mask, "cable mask")
-    x, y, w, h = cv2.boundingRect(as_uint8(m))
+    x, y, w, h = bounding_rect(m)
     out = np.zeros_like(m)
     if w == 0 or h == 0:
         return out

@@ -28,9 +28,11 @@ def nonzero_rc(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
     """(row0, col0, row1, col1) inclusive of a bool mask's pixels, None when empty
-    (OpenCV's bounding rectangle of a contiguous bool mask's bytes, else row and column
-    reductions: cheaper than listing the pixels)."""
-    if mask.dtype == bool and mask.ndim == 2 and mask.flags.c_contiguous and mask.size:
+    (OpenCV's bounding rectangle of a small contiguous bool mask's bytes, else row and
+    column reductions: cheaper than listing the pixels, and than OpenCV's scan on a
+    whole frame)."""
+    small = mask.size < _REDUCE_FROM_PX
+    if small and mask.dtype == bool and mask.ndim == 2 and mask.flags.c_contiguous and mask.size:
         x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
         return None if w == 0 else (y, x, y + h - 1, x + w - 1)
     rows = np.flatnonzero(mask.any(axis=1))
@@ -38,6 +40,21 @@ def bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
         return None
     cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
     return int(rows[0]), int(cols[0]), int(rows[-1]), int(cols[-1])
+
+
+# from about this many pixels the reductions beat OpenCV's scan (0.06 vs 0.1 ms on a
+# 1280 x 720 frame; OpenCV's wins on crops)
+_REDUCE_FROM_PX = 1 << 18
+
+
+def bounding_rect(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """``cv2.boundingRect`` of a 2-D mask's set pixels, (x, y, width, height), (0, 0, 0, 0)
+    when empty: from :func:`bounding_box`."""
+    box = bounding_box(mask)
+    if box is None:
+        return 0, 0, 0, 0
+    r0, c0, r1, c1 = box
+    return c0, r0, c1 - c0 + 1, r1 - r0 + 1
 
 
 def row_norms(x: np.ndarray) -> np.ndarray:

@@ -421,3 +421,19 @@ def test_components_with_stats_are_opencvs(shape, density):
         assert got[0] == n
         assert got[1].dtype == labels.dtype and np.array_equal(got[1], labels)
         assert got[2].dtype == stats.dtype and np.array_equal(got[2], stats)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (7, 5), (120, 200), (720, 1280)])
+@pytest.mark.parametrize("density", [0.0, 1e-5, 0.01, 1.0])
+def test_bounding_rect_is_cv2_bounding_rect(shape, density):
+    """On crops (OpenCV's scan) and whole frames (row and column reductions), contiguous
+    or not, empty or not: OpenCV's rectangle."""
+    from perception.pixels import bounding_rect
+
+    rng = np.random.default_rng(int(1e6 * density) + shape[0])
+    m = rng.random(shape) < density
+    if density == 1e-5 and shape[0] > 7:
+        m[shape[0] // 3, -1] = m[-2, shape[1] // 4] = True  # a few far-apart pixels
+    for img in (m, m[:, ::-1], m[1:, :-1]):
+        want = cv2.boundingRect(np.ascontiguousarray(img).astype(np.uint8))
+        assert bounding_rect(img) == tuple(want)
