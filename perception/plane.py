@@ -93,8 +93,10 @@ def fit_plane(
     if idx_finite.size < max(ransac_n, 3):
         raise ValueError(f"fit_plane: need at least 3 finite points, got {idx_finite.size}")
     o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(
-        o3d.utility.Vector3dVector(np.ascontiguousarray(pts) if all_finite else pts[idx_finite])
+    # the tensor cloud's segment_plane runs the legacy one on the same float64 points and
+    # hands the inliers back as an int64 tensor: no list of Python ints to convert
+    cloud = o3d.t.geometry.PointCloud(
+        o3d.core.Tensor(np.ascontiguousarray(pts) if all_finite else pts[idx_finite])
     )
     # open3d's RANSAC runs its iterations on several threads and then is not reproducible
     # with a seed (two planes ~1e-5 apart, run to run); one thread is, and no slower here
@@ -109,7 +111,7 @@ def fit_plane(
         )
     finally:
         o3d.utility.set_max_threads(threads)
-    inl = np.fromiter(inliers, dtype=np.int64, count=len(inliers))
+    inl = inliers.numpy()
     sel = pts[inl] if all_finite else pts[idx_finite[inl]]
     centroid = sel.mean(axis=0)
     _, _, vt = np.linalg.svd(sel - centroid, full_matrices=False)

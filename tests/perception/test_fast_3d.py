@@ -307,3 +307,29 @@ def test_blended_seams_on_each_clusters_box_are_those_on_the_unions_box(seed):
     want = _blended_seams_whole_box(clusters, rgb)
     got = give_blended_seams(clusters, rgb)
     assert all(np.array_equal(g, w) for g, w in zip(got.masks, want.masks, strict=True))
+
+
+@pytest.mark.parametrize("n", [3, 40, 2000, 20000])
+@pytest.mark.parametrize("seed", [0, 7])
+def test_fit_plane_inliers_are_the_legacy_clouds(n, seed):
+    """The tensor cloud's RANSAC (the legacy one run on the same points) gives the
+    inliers the legacy cloud's segment_plane gives, at any stopping probability."""
+    import open3d as o3d
+
+    from perception.plane import fit_plane
+
+    rng = np.random.default_rng(n + seed)
+    pts = np.column_stack([rng.uniform(-0.3, 0.3, (n, 2)), rng.normal(0.0, 0.001, n)])
+    out = rng.random(n) < 0.4
+    pts[out, 2] += rng.uniform(0.005, 0.05, int(out.sum()))  # things above the plane
+    for threshold, prob in ((0.003, 0.99999999), (0.001, 0.9999)):
+        o3d.utility.random.seed(seed)
+        threads = o3d.utility.get_max_threads()
+        o3d.utility.set_max_threads(1)
+        try:
+            cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+            _, want = cloud.segment_plane(threshold, 3, 150, probability=prob)
+        finally:
+            o3d.utility.set_max_threads(threads)
+        got = fit_plane(pts, threshold, num_iterations=150, seed=seed, probability=prob)
+        assert np.array_equal(got.inliers, np.asarray(want, dtype=np.int64))
