@@ -53,6 +53,34 @@ def _masked_median_u8(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def _median_and_mad_of_roots(squares: np.ndarray) -> tuple[float, float]:
+    """``m = float(np.median(np.sqrt(squares)))`` and
+    ``float(np.median(np.abs(np.sqrt(squares) - m)))`` of float32 whole numbers (squared
+    8-bit Lab distances), the same numbers from the count of each distinct value: the
+    middle one or two of the few distinct roots and deviations, in float32 as numpy's
+    median takes them, not two partitions of every value."""
+    if squares.size == 0:
+        return float("nan"), float("nan")
+    counts = np.bincount(squares.astype(np.int64))
+    values = np.flatnonzero(counts)
+    counts = counts[values]
+    roots = np.sqrt(values.astype(np.float32))  # ascending, as the values
+    med = _middle(roots, counts)
+    dev = np.abs(roots - med)
+    order = np.argsort(dev, kind="stable")
+    return float(med), float(_middle(dev[order], counts[order]))
+
+
+def _middle(ascending: np.ndarray, counts: np.ndarray) -> np.floating:
+    """The median of sorted values each repeated ``counts`` times: the mean of the middle
+    one or two, in the values' dtype (``np.median``'s)."""
+    n = int(counts.sum())
+    cum = np.cumsum(counts)
+    lo = ascending[np.searchsorted(cum, (n - 1) // 2, side="right")]
+    hi = ascending[np.searchsorted(cum, n // 2, side="right")]
+    return (lo + hi) / 2
+
+
 def _filled(values: np.ndarray, valid: np.ndarray, fill: float) -> np.ndarray:
     """``np.where(valid, values, fill)`` of a float32 image (float32, contiguous): a copy
     with ``fill`` written where not valid, the same values for half the time."""
@@ -123,9 +151,10 @@ class ClassicalSegmenter:
         lab_sub = lab[::4, ::4]
         ref = _masked_median_u8(lab_sub, stat_sub if stat_sub.any() else np.ones_like(stat_sub))
         de2 = self._delta_e_squared(lab, ref)
-        de_plane = np.sqrt(de2[::4, ::4][stat_sub] if stat_sub.any() else de2[::4, ::4].ravel())
-        med = float(np.median(de_plane))
-        mad = 1.4826 * float(np.median(np.abs(de_plane - med)))
+        med, mad = _median_and_mad_of_roots(
+            de2[::4, ::4][stat_sub] if stat_sub.any() else de2[::4, ::4].ravel()
+        )
+        mad *= 1.4826
         c_thr = max(self.min_delta_e, med + 5.0 * mad)
 
         low = (height < self.max_height_m) & valid_f

@@ -333,3 +333,17 @@ def test_fit_plane_inliers_are_the_legacy_clouds(n, seed):
             o3d.utility.set_max_threads(threads)
         got = fit_plane(pts, threshold, num_iterations=150, seed=seed, probability=prob)
         assert np.array_equal(got.inliers, np.asarray(want, dtype=np.int64))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 1001, 34504])
+def test_median_and_mad_of_roots_are_numpys(n):
+    """The colour threshold's median and spread of the roots, from the counts of each
+    squared distance, are numpy's medians of every root (float32, ties, odd and even)."""
+    from perception.segment_classical import _median_and_mad_of_roots
+
+    rng = np.random.default_rng(n)
+    for top in (1, 3, 400, 195076):
+        sq = rng.integers(0, top, n).astype(np.float32)
+        de = np.sqrt(sq)
+        med = float(np.median(de))
+        assert _median_and_mad_of_roots(sq) == (med, float(np.median(np.abs(de - med))))
