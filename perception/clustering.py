@@ -24,6 +24,7 @@ from perception.pixels import (
     bounding_rect,
     components_with_stats,
     dilate_mask,
+    union_of,
 )
 
 
@@ -275,7 +276,7 @@ def merge_embedded(
     cent = [c for c in clusters.centres_lab]
     if len(masks) < 2:
         return clusters
-    union = np.logical_or.reduce(masks)
+    union = union_of(masks)
     bx, by, bw, bh = bounding_rect(union)
     if bw == 0 or bh == 0:
         return clusters
@@ -339,7 +340,7 @@ class _Seams:
 
     @staticmethod
     def of(masks: list[np.ndarray], touch_px: int, half_width_px: float | None) -> _Seams:
-        union = np.logical_or.reduce(masks)
+        union = union_of(masks)
         bx, by, bw, bh = bounding_rect(union)
         pad = touch_px + 2
         y0, x0 = max(0, by - pad), max(0, bx - pad)

@@ -80,6 +80,7 @@ from perception.ordering import (
     detect_endpoints,
     ordering_from_segments,
 )
+from perception.pixels import union_of
 from perception.plain_view import gap_in_plain_view
 from perception.plane import Plane, fit_plane
 from perception.segmentation import (
@@ -746,7 +747,7 @@ def instances_as_clusters(
     """Default mode's ClusterCables: one 'cluster' per cable (the pixels of its
     instances, shared with the other cable at a crossing) with its mean Lab colour."""
     per_chain = instances.masks(mask)
-    masks = [np.logical_or.reduce([per_chain[k if k >= 0 else ~k] for k in g]) for g in groups]
+    masks = [union_of([per_chain[k if k >= 0 else ~k] for k in g]) for g in groups]
     cent = np.zeros((len(masks), 3))
     for i, m in enumerate(masks):
         if m.any():

@@ -57,6 +57,16 @@ def bounding_rect(mask: np.ndarray) -> tuple[int, int, int, int]:
     return c0, r0, c1 - c0 + 1, r1 - r0 + 1
 
 
+def union_of(masks: list[np.ndarray]) -> np.ndarray:
+    """``np.logical_or.reduce(masks)`` of one or more same-shape masks (a new bool image),
+    the same pixels, or-ed into a copy of the first one by one instead of stacked into
+    one (k, H, W) array first (a frame's copy per mask)."""
+    out = np.array(masks[0], dtype=bool)
+    for m in masks[1:]:
+        np.logical_or(out, m, out=out)
+    return out
+
+
 def row_norms(x: np.ndarray) -> np.ndarray:
     """``np.linalg.norm(x, axis=-1)`` of float 2-D vectors (..., 2), the very same
     floats (both squares rounded, their sum rounded, then the root), computed

@@ -437,3 +437,16 @@ def test_bounding_rect_is_cv2_bounding_rect(shape, density):
     for img in (m, m[:, ::-1], m[1:, :-1]):
         want = cv2.boundingRect(np.ascontiguousarray(img).astype(np.uint8))
         assert bounding_rect(img) == tuple(want)
+
+
+def test_union_of_is_numpys_logical_or_reduce():
+    from perception.pixels import union_of
+
+    rng = np.random.default_rng(2)
+    masks = [rng.random((30, 40)) < d for d in (0.0, 0.1, 0.5)]
+    for k in (1, 2, 3):
+        got, want = union_of(masks[:k]), np.logical_or.reduce(masks[:k])
+        assert got.dtype == want.dtype == bool and np.array_equal(got, want)
+        assert got is not masks[0] and not np.shares_memory(got, masks[0])
+    as_u8 = [m.astype(np.uint8) * 3 for m in masks]
+    assert np.array_equal(union_of(as_u8), np.logical_or.reduce(as_u8))
