@@ -96,7 +96,11 @@ def fit_plane(
     # the tensor cloud's segment_plane runs the legacy one on the same float64 points and
     # hands the inliers back as an int64 tensor: no list of Python ints to convert
     cloud = o3d.t.geometry.PointCloud(
-        o3d.core.Tensor(np.ascontiguousarray(pts) if all_finite else pts[idx_finite])
+        o3d.core.Tensor(
+            np.ascontiguousarray(pts) if all_finite else pts[idx_finite],
+            dtype=o3d.core.float64,
+            device=o3d.core.Device("CPU:0"),
+        )
     )
     # open3d's RANSAC runs its iterations on several threads and then is not reproducible
     # with a seed (two planes ~1e-5 apart, run to run); one thread is, and no slower here
