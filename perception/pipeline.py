@@ -35,7 +35,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -149,6 +149,8 @@ class ClusterResult:
     points_proj: np.ndarray  # P_proj
     ordering: Ordering
     trace: SkeletonTrace | None = None
+    half_width_px: float | None = None  # the trace's, when the caller had it
+    tips_cut: bool = True  # False: free tips left as traced (split_by_cables' pass)
 
 
 @dataclass
@@ -361,7 +363,8 @@ def _split_by_cables(
     timer: _Timer | None = None,
 ) -> tuple[list[np.ndarray], ClusterResult | None]:
     """:func:`split_by_cables`, and the cluster's stages when it comes back unchanged
-    (None when it was split: each part's stages are its own)."""
+    (None when it was split: each part's stages are its own), free tips not cut
+    (``tips_cut`` False: :func:`with_free_tips_cut` makes them final)."""
     timer = timer or _Timer()
     mask = np.asarray(cluster_mask, dtype=bool)
     pose = np.asarray(camera_pose, dtype=np.float64)
@@ -387,7 +390,8 @@ def _split_by_cables(
     ]
     curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
     if len(curves) < 2:
-        return [mask], _with_free_tips_cut(stages, depth_m, K, pose, plane, p, timer, half_width_px)
+        stages.half_width_px = half_width_px
+        return [mask], stages
     dist = []
     for c in curves:
         line = np.full(mask.shape, 255, np.uint8)
@@ -614,30 +618,41 @@ def cluster_stages(
     with timer.stage("endpoints"):
         ordering = endpoints_detection(p_proj, plane, p)
     return ClusterResult(
-        mask, skel, radius, p_skel.points, p_down.points, p_proj.points, ordering, trace
+        mask,
+        skel,
+        radius,
+        p_skel.points,
+        p_down.points,
+        p_proj.points,
+        ordering,
+        trace,
+        half_width_px,
+        tips_cut=cut_tips,
     )
 
 
-def _with_free_tips_cut(
+def with_free_tips_cut(
     stages: ClusterResult,
     depth_m: np.ndarray | None,
     K: np.ndarray,
     pose: np.ndarray,
     plane: Plane,
     p: VisualParams,
-    timer: _Timer,
-    half_width_px: float,
+    timer: _Timer | None = None,
 ) -> ClusterResult:
-    """``stages`` (made with ``cut_tips=False``) as :func:`cluster_stages` makes them:
-    the same, unless a free tip is cut, when the stages after the trace are made again
-    (``half_width_px``: the trace's)."""
-    if stages.trace is None or depth_m is None:
+    """``stages`` (of ``cluster_stages(..., cut_tips=False)``) as :func:`cluster_stages`
+    makes them: the same when no tip is free, else the stages after the trace made again
+    on the trace with its free tips cut."""
+    if stages.tips_cut or stages.trace is None or depth_m is None:
         return stages
+    timer = timer or _Timer()
     with timer.stage("trace_skeleton"):
+        r = stages.half_width_px
+        r = radius_px(stages.mask, stages.skeleton) if r is None else r
         view = TipView(depth_m, K, pose, plane, stages.radius_m)
-        cut = clip_free_tips(stages.trace, stages.mask, view, half_width_px, p.instance_params())
+        cut = clip_free_tips(stages.trace, stages.mask, view, r, p.instance_params())
     if all(len(a) == len(b) for a, b in zip(cut.chains, stages.trace.chains, strict=True)):
-        return stages  # no tip was free
+        return replace(stages, tips_cut=True)  # no tip was free
     return cluster_stages(
         stages.mask,
         stages.skeleton,
@@ -648,6 +663,7 @@ def _with_free_tips_cut(
         stages.radius_m,
         p,
         timer,
+        r,
         trace=cut,
     )
 
@@ -731,7 +747,7 @@ def run_visual_pipeline(
     for ci, cmask in enumerate(clusters.masks):
         done = clusters.stages[ci] if clusters.stages else None
         if done is not None:  # split_by_cables ran this cluster's stages already
-            cr = done
+            cr = with_free_tips_cut(done, depth_m, K, pose, plane, p, timer)
         else:
             with timer.stage("skeleton"):
                 skel = skeletonize(cmask)
