@@ -57,8 +57,10 @@ def test_masked_median_u8_is_numpys_median(n):
 
 def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
     """Default mode's ClusterCables runs each colour cluster's stages to see whether it
-    holds several cables; a cluster left whole keeps them, and the pipeline gives exactly
-    what running them again (process_cluster) gives, with each stage timed once."""
+    holds several cables (free tips left uncut, so that a cut never moves the line
+    between two cables); a cluster left whole keeps them, the pipeline cuts their free
+    tips (with_free_tips_cut), and gives exactly what running them again
+    (process_cluster) gives, with each stage timed once."""
     scene = make_scene(
         [curve_px("wave"), curve_px("wave_low")], [(25, 25, 28), (30, 70, 170)], seed=8
     )
@@ -67,7 +69,8 @@ def test_pipeline_reuses_the_stages_split_by_cables_ran_and_times_them_once():
     res = run_visual_pipeline(scene.rgb, scene.depth_m, scene.K, scene.camera_pose, p)
     whole_ms = 1e3 * (time.perf_counter() - t0)
     assert len(res.clusters.stages) == len(res.cluster_results) == 2
-    assert all(d is c for d, c in zip(res.clusters.stages, res.cluster_results, strict=True))
+    assert not any(d.tips_cut for d in res.clusters.stages)
+    assert all(c.tips_cut for c in res.cluster_results)
     cr = res.cluster_results[0]  # taken, not run again: what running them again gives
     again = process_cluster(
         res.clusters.masks[0], scene.depth_m, scene.K, scene.camera_pose, res.plane, p
