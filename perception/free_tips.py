@@ -83,7 +83,9 @@ def clip_free_tips(
     params: InstanceParams | None = None,
 ) -> SkeletonTrace:
     """``trace`` with each chain's free tips (:func:`tip_is_free`) cut back to where
-    the cable is ``params.tip_inset_radii`` half-widths thick; other ends unchanged."""
+    the cable is ``params.tip_inset_radii`` half-widths thick, by
+    ``MAX_CUT_HALF_WIDTHS`` at most; other ends, and chains shorter than
+    ``MIN_CHAIN_HALF_WIDTHS``, unchanged."""
     p = params or InstanceParams()
     chains, bridged = [], []
     for chain, flags in zip(trace.chains, trace.bridged, strict=True):

@@ -375,7 +375,8 @@ def _split_by_cables(
     with timer.stage("trace_skeleton"):
         half_width_px = radius_px(mask, skel)  # the trace's, and the split's below
     # the split reads the chains as traced, tips and all (a cut tip must not move the
-    # line between two cables); the stages that come back cut free tips (cluster_stages)
+    # line between two cables); run_visual_pipeline cuts the free tips of the stages it
+    # takes back (with_free_tips_cut), the tree traces each cable again anyway
     stages = cluster_stages(
         mask, skel, depth_m, K, pose, plane, radius, p, timer, half_width_px, cut_tips=False
     )
@@ -390,7 +391,6 @@ def _split_by_cables(
     ]
     curves = [c for c in curves if c.shape[0] >= 2 and arc_length(c)[-1] >= p.min_cable_length_m]
     if len(curves) < 2:
-        stages.half_width_px = half_width_px
         return [mask], stages
     dist = []
     for c in curves:
