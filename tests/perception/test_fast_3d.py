@@ -166,17 +166,32 @@ def _random_partition(rng: np.random.Generator, shape=(120, 190), k=3) -> list[n
     return [label == i for i in range(1, k + 1)]
 
 
+def _on_union_box(masks, touch_px):
+    """The union of the masks, its box grown by ``touch_px + 2`` (a slice pair) and
+    each mask's copy cropped to it: the old seam repairs' working frame."""
+    union = np.logical_or.reduce(masks)
+    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
+    pad = touch_px + 2
+    box = np.s_[max(0, by - pad) : by + bh + pad, max(0, bx - pad) : bx + bw + pad]
+    return union, box, [m[box].copy() for m in masks]
+
+
+def _pasted(crops, shape, box):
+    """Each crop written back into an empty frame of ``shape`` at ``box``."""
+    out = []
+    for m in crops:
+        full = np.zeros(shape, dtype=bool)
+        full[box] = m
+        out.append(full)
+    return out
+
+
 def _edge_slivers_whole_box(clusters, touch_px=2, min_along=0.6, max_own=0.3):
     """give_edge_slivers as it was: every cluster's opening and pieces on the union's box."""
     masks = [np.asarray(m, dtype=bool) for m in clusters.masks]
     if len(masks) < 2:
         return clusters
-    union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
-    pad = touch_px + 2
-    y0, x0 = max(0, by - pad), max(0, bx - pad)
-    y1, x1 = by + bh + pad, bx + bw + pad
-    sub = [m[y0:y1, x0:x1].copy() for m in masks]
+    union, box, sub = _on_union_box(masks, touch_px)
     hw = cable_half_width_px(union)
     r_open = max(2, int(round(0.4 * hw)))
     k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
@@ -206,11 +221,7 @@ def _edge_slivers_whole_box(clusters, touch_px=2, min_along=0.6, max_own=0.3):
     for k, win, piece, j in moves:
         sub[k][win] &= ~piece
         sub[j][win] |= piece
-    out = []
-    for m in sub:
-        full = np.zeros(union.shape, dtype=bool)
-        full[y0:y1, x0:x1] = m
-        out.append(full)
+    out = _pasted(sub, union.shape, box)
     keep = [i for i, m in enumerate(out) if m.any()]
     return Clusters([out[i] for i in keep], np.asarray(clusters.centres_lab)[keep])
 
@@ -248,18 +259,13 @@ def _blended_seams_whole_box(clusters, rgb, lightness_weight=0.35, touch_px=2):
     masks = [np.asarray(m, dtype=bool) for m in clusters.masks]
     if len(masks) < 3:
         return clusters
-    union = np.logical_or.reduce(masks)
-    bx, by, bw, bh = cv2.boundingRect(union.astype(np.uint8))
-    pad = touch_px + 2
-    y0, x0 = max(0, by - pad), max(0, bx - pad)
-    y1, x1 = by + bh + pad, bx + bw + pad
-    sub = [m[y0:y1, x0:x1].copy() for m in masks]
+    union, frame, sub = _on_union_box(masks, touch_px)
     r_open = max(2, int(round(0.4 * cable_half_width_px(union))))
     k_open = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r_open + 1,) * 2)
     k_touch = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * touch_px + 1,) * 2)
     near = [cv2.dilate(m.astype(np.uint8), k_touch) > 0 for m in sub]
     w = np.array([lightness_weight, 1.0, 1.0])
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y1, x0:x1], np.uint8), cv2.COLOR_RGB2LAB)
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb[frame], np.uint8), cv2.COLOR_RGB2LAB)
     cent = np.asarray(clusters.centres_lab, float) * w
     moves = []
     for k, m in enumerate(sub):
@@ -288,11 +294,7 @@ def _blended_seams_whole_box(clusters, rgb, lightness_weight=0.35, touch_px=2):
         sub[k][box] &= ~piece
         sub[i][box] |= to_i
         sub[j][box] |= piece & ~to_i
-    out = []
-    for m in sub:
-        full = np.zeros(union.shape, dtype=bool)
-        full[y0:y1, x0:x1] = m
-        out.append(full)
+    out = _pasted(sub, union.shape, frame)
     return Clusters(out, clusters.centres_lab)
 
 
