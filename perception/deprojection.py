@@ -15,6 +15,10 @@ import numpy as np
 from perception.pixels import nonzero_rc
 from perception.plane import Plane
 
+# a crossing lifts a cable by at most this many of its radii: a thin cable over a thick one
+# (2.8 mm over 4.7 mm: 3.4 r) or over two stacked cables
+MAX_LIFT_RADII = 4.0
+
 
 class InvalidDepthError(ValueError):
     """The depth image holds no valid (finite, positive) value where one is needed."""
@@ -149,17 +153,26 @@ def crossing_lift(
     plane: Plane,
     radius_m: float,
     window: int = 7,
-    min_run_radii: float = 5.0,
+    min_run_radii: float = 4.0,
+    min_excess_radii: float = 0.5,
 ) -> np.ndarray:
     """Extra height (m, one per chain pixel) where the cable passes over a cable.
 
     ``chain_px`` is one ordered skeleton chain ``(u, v)`` (N, 2). The depth says
     how high each chain pixel's surface is above the plane (median over
-    ``window`` pixels along the chain); where it is more than one radius above
-    the chain's usual height over a stretch of at least ``min_run_radii`` radii
-    of arc, that pass lies on top of another and its top is lifted by the
-    measured excess (at most 2 r). A pass under a crossing reads high only
-    across the upper cable's width (shorter), and a raised stretch at a chain
+    ``window`` pixels along the chain); where it is more than ``min_excess_radii``
+    radii above the chain's usual height over a stretch of at least
+    ``min_run_radii`` radii of arc, that pass lies on top of another and its top
+    is lifted by the measured excess (at most ``MAX_LIFT_RADII`` r). The usual
+    height is the chain's median, or the cable's top (2 r, the radius being half
+    the cluster's median height) where that is lower: a short chain over a
+    crossing is raised for most of its length. Half a radius, not a whole one: a
+    thick cable over a thin one is raised by the thin one's diameter, less than
+    its own radius near the flanks of the pass (a 4.7 mm cable over a 3.1 mm one:
+    only the top 20 mm of the 36 mm pass exceeded 4.7 mm, and none was lifted).
+    A pass under a crossing reads high only across the upper cable's width
+    (shorter: 4 radii for a cable as thick crossing at 30°; 4.7 mm over 3.1 mm, the
+    pass 8 mm from its tip read high over 20 mm), and a raised stretch at a chain
     end (a connector) is left alone. Zero where the depth says nothing.
     """
     px = np.asarray(chain_px, dtype=np.float64).reshape(-1, 2)
@@ -177,9 +190,9 @@ def crossing_lift(
         hf = np.median(win, axis=1)
     else:
         hf = _row_nanmedian(win)
-    base = float(np.nanmedian(h))
+    base = min(float(np.nanmedian(h)), 2.0 * radius_m)
     excess = np.nan_to_num(hf - base, nan=0.0)
-    high = excess > radius_m
+    high = excess > min_excess_radii * radius_m
     top = deproject_pixels(
         px, np.zeros((1, 1)), K, camera_pose, plane, use_depth=False, plane_offset_m=2.0 * radius_m
     ).points
@@ -187,7 +200,7 @@ def crossing_lift(
     edges = np.flatnonzero(np.diff(np.concatenate([[0], high.astype(np.int8), [0]])))
     for i, j in zip(edges[::2], edges[1::2], strict=True):  # each run [i, j) of high pixels
         if i > 0 and j < n and arc[j - 1] - arc[i] >= min_run_radii * radius_m:
-            lift[i:j] = np.clip(excess[i:j], 0.0, 2.0 * radius_m)
+            lift[i:j] = np.clip(excess[i:j], 0.0, MAX_LIFT_RADII * radius_m)
     return lift
 
 

@@ -54,6 +54,7 @@ from perception.clustering import (
     give_edge_slivers,
 )
 from perception.deprojection import (
+    MAX_LIFT_RADII,
     InvalidDepthError,
     check_intrinsics,
     crossing_lift,
@@ -565,13 +566,13 @@ def downsample_stage(cloud: StageCloud, p: VisualParams) -> StageCloud:
 def plane_projection(cloud: StageCloud, plane: Plane, radius: float, p: VisualParams) -> StageCloud:
     """``PlaneProjection`` along ẑ: P_proj. ``paper``: onto the plane. ``default``:
     onto the cable axis, one radius below the top (a crossing's lift above the
-    diameter, at most another diameter, kept); chains shorter than
+    diameter, at most ``MAX_LIFT_RADII`` radii, kept); chains shorter than
     ``min_chain_length_m`` are dropped."""
     if p.mode == "paper":
         return StageCloud(project_on_plane(cloud.points, plane))
     chains = []
     for ch in cloud.chains:
-        lift = np.clip(plane.signed_distance(ch) - 2.0 * radius, 0.0, 2.0 * radius)
+        lift = np.clip(plane.signed_distance(ch) - 2.0 * radius, 0.0, MAX_LIFT_RADII * radius)
         axis = project_on_plane(ch, plane, offset_m=radius + lift)
         if arc_length(axis)[-1] >= p.min_chain_length_m:
             chains.append(axis)
