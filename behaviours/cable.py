@@ -84,7 +84,7 @@ class ToPointCloud(_CableLeaf):
             c,
             "skeleton",
             pipeline.image_to_point_cloud(
-                c.skeleton, trace, f.depth_m, f.K, f.camera_pose, plane, c.radius_m, p
+                c.skeleton, trace, f.depth_m, f.K, f.camera_pose, plane, c.radius_m, p, c.mask
             ),
         )
         self.save("skeleton", c.skeleton_points)

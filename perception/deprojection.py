@@ -12,12 +12,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.mask_distance import MaskDistance
 from perception.pixels import nonzero_rc
 from perception.plane import Plane
 
 # a crossing lifts a cable by at most this many of its radii: a thin cable over a thick one
 # (2.8 mm over 4.7 mm: 3.4 r) or over two stacked cables
 MAX_LIFT_RADII = 4.0
+# a raised stretch at a chain end this many times as wide as the rest of the chain is a
+# connector (cs1's: 6 mm on a 4 mm cable), not the cable lying over another
+CONNECTOR_WIDTH_RATIO = 1.25
 
 
 class InvalidDepthError(ValueError):
@@ -155,6 +159,7 @@ def crossing_lift(
     window: int = 7,
     min_run_radii: float = 4.0,
     min_excess_radii: float = 0.5,
+    widths: MaskDistance | None = None,
 ) -> np.ndarray:
     """Extra height (m, one per chain pixel) where the cable passes over a cable.
 
@@ -172,8 +177,11 @@ def crossing_lift(
     only the top 20 mm of the 36 mm pass exceeded 4.7 mm, and none was lifted).
     A pass under a crossing reads high only across the upper cable's width
     (shorter: 4 radii for a cable as thick crossing at 30°; 4.7 mm over 3.1 mm, the
-    pass 8 mm from its tip read high over 20 mm), and a raised stretch at a chain
-    end (a connector) is left alone. Zero where the depth says nothing.
+    pass 8 mm from its tip read high over 20 mm). A raised stretch at a chain end
+    is lifted too (a tip lying on another cable, a chain cut where the mask stops on
+    top of a crossing) unless it is a connector: ``CONNECTOR_WIDTH_RATIO`` times as
+    wide in the cable's mask (``widths``) as the rest of the chain, or any raised end
+    when no widths are given. Zero where the depth says nothing.
     """
     px = np.asarray(chain_px, dtype=np.float64).reshape(-1, 2)
     n = len(px)
@@ -199,9 +207,25 @@ def crossing_lift(
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(top, axis=0), axis=1))])
     edges = np.flatnonzero(np.diff(np.concatenate([[0], high.astype(np.int8), [0]])))
     for i, j in zip(edges[::2], edges[1::2], strict=True):  # each run [i, j) of high pixels
-        if i > 0 and j < n and arc[j - 1] - arc[i] >= min_run_radii * radius_m:
+        long_enough = arc[j - 1] - arc[i] >= min_run_radii * radius_m
+        if long_enough and ((i > 0 and j < n) or not _connector(px, i, j, widths, window)):
             lift[i:j] = np.clip(excess[i:j], 0.0, MAX_LIFT_RADII * radius_m)
     return lift
+
+
+def _connector(px: np.ndarray, i: int, j: int, widths: MaskDistance | None, min_rest: int) -> bool:
+    """Whether the raised run ``[i, j)`` at an end of the chain ``px`` may be a connector:
+    no widths to tell, fewer than ``min_rest`` chain pixels outside it, or a mask
+    ``CONNECTOR_WIDTH_RATIO`` times as wide there as along the rest of the chain."""
+    rest = np.ones(len(px), dtype=bool)
+    rest[i:j] = False
+    if widths is None or rest.sum() < min_rest:
+        return True
+    h, w = widths.mask.shape
+    u = np.clip(np.rint(px[:, 0]).astype(np.intp), 0, w - 1)
+    v = np.clip(np.rint(px[:, 1]).astype(np.intp), 0, h - 1)
+    half = widths.at(v, u)
+    return bool(np.median(half[i:j]) > CONNECTOR_WIDTH_RATIO * np.median(half[rest]))
 
 
 def _row_nanmedian(rows: np.ndarray) -> np.ndarray:

@@ -72,6 +72,7 @@ from perception.instances import (
     link_across_gaps,
     separate_instances,
 )
+from perception.mask_distance import MaskDistance
 from perception.masks import binarize, check_same_shape, process_cable_mask
 from perception.off_support import drop_off_support
 from perception.ordering import (
@@ -518,6 +519,7 @@ def image_to_point_cloud(
     plane: Plane,
     radius: float,
     p: VisualParams,
+    mask: np.ndarray | None = None,
 ) -> StageCloud:
     """``ImageToPointCloud`` of one cluster: P_skeleton.
 
@@ -527,9 +529,10 @@ def image_to_point_cloud(
     through the middle of a round cable's silhouette passes through its axis
     at any viewing angle, while the ray's point at the top's height lies r·tan α
     short of it, 1.4 mm at the support's edge) and, where the pass lies over a
-    cable, by the lift the depth shows (:func:`perception.deprojection.crossing_lift`),
-    then raised one radius along ẑ to the cable's top (insensitive to depth
-    noise); chains with fewer than two points are dropped.
+    cable, by the lift the depth shows (:func:`perception.deprojection.crossing_lift`;
+    the cluster's ``mask`` tells a connector from a raised chain end), then raised
+    one radius along ẑ to the cable's top (insensitive to depth noise); chains with
+    fewer than two points are dropped.
     """
     if p.mode == "paper":
         pix = skeleton_pixels(skel)
@@ -537,8 +540,13 @@ def image_to_point_cloud(
         dep = deproject_pixels(pix, depth, K, pose, plane, use_depth=depth_m is not None)
         return StageCloud(dep.points[np.isfinite(dep.points).all(axis=1)])
     chains = []
+    widths = MaskDistance(np.asarray(mask, dtype=bool)) if mask is not None else None
     for chain in trace.chains if trace is not None else ():
-        lift = crossing_lift(chain, depth_m, K, pose, plane, radius) if depth_m is not None else 0.0
+        lift = (
+            crossing_lift(chain, depth_m, K, pose, plane, radius, widths=widths)
+            if depth_m is not None
+            else 0.0
+        )
         dep = deproject_pixels(
             chain,
             np.zeros((1, 1)),
@@ -611,7 +619,7 @@ def cluster_stages(
             tips = TipView(depth_m, K, pose, plane, radius) if cut_tips else None
             trace = skeleton_trace(mask, skel, p, half_width_px, tips)
     with timer.stage("to_point_cloud"):
-        p_skel = image_to_point_cloud(skel, trace, depth_m, K, pose, plane, radius, p)
+        p_skel = image_to_point_cloud(skel, trace, depth_m, K, pose, plane, radius, p, mask)
     with timer.stage("downsample_filter"):
         p_down = downsample_stage(p_skel, p)
     with timer.stage("project_on_plane"):

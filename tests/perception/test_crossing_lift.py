@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from perception.deprojection import MAX_LIFT_RADII, crossing_lift
+from perception.mask_distance import MaskDistance
 from perception.pipeline import StageCloud, VisualParams, plane_projection
 from perception.plane import Plane
 
@@ -74,6 +75,30 @@ def test_a_short_chain_mostly_over_a_crossing_is_lifted():
     u = chain[:, 0]
     assert np.allclose(lift[(u >= 120) & (u < 160)], 2 * R, atol=1e-4)
     assert np.all(lift[u < 105] == 0)
+
+
+def _mask(chain: np.ndarray, half_px: float, wider_from_u: int | None = None) -> MaskDistance:
+    """The cable's mask along ``chain`` (row 240), ``half_px`` either side; from column
+    ``wider_from_u`` on, 1.6 times as wide (a connector)."""
+    mask = np.zeros((480, 640), dtype=bool)
+    for u in chain[:, 0]:
+        half = half_px * (1.6 if wider_from_u is not None and u >= wider_from_u else 1.0)
+        mask[int(240 - half) : int(240 + half) + 1, u] = True
+    return MaskDistance(mask)
+
+
+def test_a_chain_end_lying_over_a_cable_is_lifted_a_connector_is_not():
+    # the last 60 pixels (33 mm) raised by a diameter: a tip lying on another cable...
+    f, chain = frame_with([(241, 301)])
+    half_px = R * 900.0 / H  # the cable's half-width in the image, 5.4 px
+    u = chain[:, 0]
+    lift = crossing_lift(chain, *f, PLANE, R, widths=_mask(chain, half_px))
+    assert np.allclose(lift[(u >= 250) & (u < 295)], 2 * R, atol=1e-4)
+    assert np.all(lift[u < 230] == 0)
+    # ... unless the mask is wider there (a connector), or there is no mask to tell
+    wide = _mask(chain, half_px, wider_from_u=241)
+    assert np.all(crossing_lift(chain, *f, PLANE, R, widths=wide) == 0)
+    assert np.all(crossing_lift(chain, *f, PLANE, R) == 0)
 
 
 def test_the_axis_keeps_a_lift_above_the_diameter():
