@@ -160,6 +160,7 @@ def crossing_lift(
     min_run_radii: float = 4.0,
     min_excess_radii: float = 0.5,
     widths: MaskDistance | None = None,
+    min_end_run_radii: float = 2.0,
 ) -> np.ndarray:
     """Extra height (m, one per chain pixel) where the cable passes over a cable.
 
@@ -181,7 +182,10 @@ def crossing_lift(
     is lifted too (a tip lying on another cable, a chain cut where the mask stops on
     top of a crossing) unless it is a connector: ``CONNECTOR_WIDTH_RATIO`` times as
     wide in the cable's mask (``widths``) as the rest of the chain, or any raised end
-    when no widths are given. Zero where the depth says nothing.
+    when no widths are given. Such an end needs only ``min_end_run_radii`` radii of
+    arc, a diameter: no under-pass reads high there, and a chain's end lies short of
+    the cable's tip (random_1023: a 4.3 mm cable's last 18 mm lie on another cable,
+    14 mm of them raised in its chain). Zero where the depth says nothing.
     """
     px = np.asarray(chain_px, dtype=np.float64).reshape(-1, 2)
     n = len(px)
@@ -207,8 +211,11 @@ def crossing_lift(
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(top, axis=0), axis=1))])
     edges = np.flatnonzero(np.diff(np.concatenate([[0], high.astype(np.int8), [0]])))
     for i, j in zip(edges[::2], edges[1::2], strict=True):  # each run [i, j) of high pixels
-        long_enough = arc[j - 1] - arc[i] >= min_run_radii * radius_m
-        if long_enough and ((i > 0 and j < n) or not _connector(px, i, j, widths, window)):
+        inside = i > 0 and j < n
+        run_radii = min_run_radii if inside else min_end_run_radii
+        if arc[j - 1] - arc[i] >= run_radii * radius_m and (
+            inside or not _connector(px, i, j, widths, window)
+        ):
             lift[i:j] = np.clip(excess[i:j], 0.0, MAX_LIFT_RADII * radius_m)
     return lift
 

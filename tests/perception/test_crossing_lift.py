@@ -101,6 +101,21 @@ def test_a_chain_end_lying_over_a_cable_is_lifted_a_connector_is_not():
     assert np.all(crossing_lift(chain, *f, PLANE, R) == 0)
 
 
+def test_a_raised_chain_end_a_diameter_long_is_lifted_a_shorter_one_is_not():
+    # a chain's end lies short of the cable's tip: the raised end of a tip lying on
+    # another cable may be shorter than the 4 radii a pass over a cable needs inside it
+    half_px = R * 900.0 / H
+    f, chain = frame_with([(283, 301)])  # the last 18 pixels, 10 mm (3.3 r)
+    lift = crossing_lift(chain, *f, PLANE, R, widths=_mask(chain, half_px))
+    assert np.allclose(lift[chain[:, 0] >= 288], 2 * R, atol=1e-4)
+    assert np.all(lift[chain[:, 0] < 275] == 0)
+    f, chain = frame_with([(293, 301)])  # the last 8 pixels, 4.4 mm (1.5 r): too short
+    assert np.all(crossing_lift(chain, *f, PLANE, R, widths=_mask(chain, half_px)) == 0)
+    # inside the chain, 10 mm raised is an under-pass's reading: left alone
+    f, chain = frame_with([(200, 218)])
+    assert np.all(crossing_lift(chain, *f, PLANE, R, widths=_mask(chain, half_px)) == 0)
+
+
 def test_the_axis_keeps_a_lift_above_the_diameter():
     # chain tops 2 r + lift over the plane: the axis one radius under the top, the lift
     # kept up to MAX_LIFT_RADII radii
