@@ -575,15 +575,16 @@ def plane_projection(cloud: StageCloud, plane: Plane, radius: float, p: VisualPa
     """``PlaneProjection`` along ẑ: P_proj. ``paper``: onto the plane. ``default``:
     onto the cable axis, one radius below the top (a crossing's lift above the
     diameter, at most ``MAX_LIFT_RADII`` radii, kept); chains shorter than
-    ``min_chain_length_m`` are dropped."""
+    ``min_chain_length_m`` along the plane are dropped (a lift is no length: a 12 mm
+    stub raised 10 mm at one end is still a stub)."""
     if p.mode == "paper":
         return StageCloud(project_on_plane(cloud.points, plane))
     chains = []
     for ch in cloud.chains:
+        if arc_length(project_on_plane(ch, plane))[-1] < p.min_chain_length_m:
+            continue
         lift = np.clip(plane.signed_distance(ch) - 2.0 * radius, 0.0, MAX_LIFT_RADII * radius)
-        axis = project_on_plane(ch, plane, offset_m=radius + lift)
-        if arc_length(axis)[-1] >= p.min_chain_length_m:
-            chains.append(axis)
+        chains.append(project_on_plane(ch, plane, offset_m=radius + lift))
     return StageCloud.of_chains(chains)
 
 

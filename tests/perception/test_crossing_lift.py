@@ -125,6 +125,19 @@ def test_the_axis_keeps_a_lift_above_the_diameter():
     assert np.allclose(out.points[:, 2], R + np.minimum(lifts, MAX_LIFT_RADII * R))
 
 
+def test_a_short_chain_is_measured_along_the_plane_not_up_its_lift():
+    # 12 mm of chain whose far end reads 10 mm high (a box's edge behind a stub): 16 mm
+    # of 3-D arc, but a 12 mm stub, shorter than min_chain_length_m (15 mm), is dropped
+    x = np.linspace(0.0, 0.012, 7)
+    top = np.column_stack([x, np.zeros(7), 2 * R + np.r_[0, 0, 0, 0, 0.004, 0.008, 0.010]])
+    p = VisualParams()
+    assert p.min_chain_length_m == 0.015
+    assert plane_projection(StageCloud.of_chains([top]), PLANE, R, p).chains == ()
+    longer = top * [1.5, 1, 1]  # 18 mm along the plane: kept, its lift with it
+    (out,) = plane_projection(StageCloud.of_chains([longer]), PLANE, R, p).chains
+    assert np.allclose(out[:, 2], R + np.minimum(longer[:, 2] - 2 * R, MAX_LIFT_RADII * R))
+
+
 def test_a_thick_cable_follows_a_thin_one_up_over_its_crossings():
     """random_1011: a 4.7 mm black cable passes three times over a 3.1 mm green one.
     Raised by 6.2 mm, it read more than its own radius above its usual height over
