@@ -609,8 +609,9 @@ def _trace(
     spur_px = 2.0 * r + 3.0 if spur_length_px is None else spur_length_px
     dir_px = 4.0 * r + 6.0 if direction_px is None else direction_px
 
-    graph, centroids = _skeleton_graph(skel, r)
+    graph, centroids, regions = _skeleton_graph(skel, r)
     graph.prune_spurs(spur_px)
+    graph.keep_short_pieces(skel, regions)
     tip_through = graph.free_fork_tips(centroids)
     graph.merge_crossings(merge_px, shallow_merge_px, dir_px, shallow_angle_rad)
     partner, poses, crossings = _pair_ends(graph.branches, dir_px, max_bend_rad)
@@ -620,14 +621,11 @@ def _trace(
     return SkeletonTrace(chains, bridged, cross)
 
 
-class _Graph:
-    """Branches between crossing regions, with a union-find over the regions (Y pairs
-    merged into one X-crossing share a root)."""
+class _UnionFind:
+    """Disjoint sets of 0..n-1 (path halving)."""
 
-    def __init__(self, branches: list[_Branch], n_regions: int) -> None:
-        self.branches = branches
-        self.n_regions = n_regions
-        self.parent = list(range(n_regions))
+    def __init__(self, n: int) -> None:
+        self.parent = list(range(n))
 
     def find(self, i: int) -> int:
         parent = self.parent
@@ -635,6 +633,48 @@ class _Graph:
             parent[i] = parent[parent[i]]
             i = parent[i]
         return i
+
+    def union(self, a: int, b: int) -> None:
+        self.parent[self.find(a)] = self.find(b)
+
+
+def _longest_path(pixels: np.ndarray) -> np.ndarray:
+    """The longest shortest path (row, col), in 8-connected steps, between two pixels of a
+    small connected set (K, 2): the far end of a breadth-first search from any pixel, then
+    the path to the far end of a search from there."""
+    index = {(int(r), int(c)): i for i, (r, c) in enumerate(pixels.tolist())}
+    steps = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+
+    def search(start: int) -> tuple[int, list[int]]:
+        came = [-2] * len(pixels)
+        came[start] = -1
+        queue, last = [start], start
+        for i in queue:  # (the list grows while it is walked: a FIFO)
+            last = i
+            r, c = pixels[i]
+            for dr, dc in steps:
+                j = index.get((int(r) + dr, int(c) + dc))
+                if j is not None and came[j] == -2:
+                    came[j] = i
+                    queue.append(j)
+        return last, came
+
+    far, _ = search(0)
+    end, came = search(far)
+    path = [end]
+    while came[path[-1]] >= 0:
+        path.append(came[path[-1]])
+    return pixels[path[::-1]]
+
+
+class _Graph(_UnionFind):
+    """Branches between crossing regions, with a union-find over the regions (Y pairs
+    merged into one X-crossing share a root)."""
+
+    def __init__(self, branches: list[_Branch], n_regions: int) -> None:
+        super().__init__(n_regions)
+        self.branches = branches
+        self.n_regions = n_regions
 
     def degrees(self) -> np.ndarray:
         """Live branch ends at each (merged) crossing region."""
@@ -655,6 +695,42 @@ class _Graph:
                 c0 >= 0 and c0 == c1 and length < 2.0 * spur_px
             ):
                 br.alive = False
+
+    def keep_short_pieces(self, skel: np.ndarray, labels: np.ndarray) -> None:
+        """1b. A piece of skeleton left with no live branch (all of them spurs or short
+        loops, or none at all: the junction regions cover it) is a short stretch of cable,
+        not noise: 10 mm of a cable seen beyond a box, whose skeleton forks at both ends.
+        Its longest pixel path becomes one branch, free at both ends."""
+        n = self.n_regions
+        if n == 0:
+            return
+        pieces = _UnionFind(n)
+        for br in self.branches:
+            if br.cluster[0] >= 0 and br.cluster[1] >= 0:
+                pieces.union(br.cluster[0], br.cluster[1])
+        piece_of = np.array([pieces.find(k) for k in range(n)])
+        members: dict[int, list[_Branch]] = {}
+        live: set[int] = set()
+        for br in self.branches:
+            ends = [c for c in br.cluster if c >= 0]
+            if ends:
+                k = int(piece_of[ends[0]])
+                members.setdefault(k, []).append(br)
+                live.update([k] if br.alive else [])
+        lost = set(piece_of.tolist()) - live
+        if not lost:
+            return
+        rows, cols = nonzero_rc(skel)
+        at = labels[rows, cols] - 1
+        region_piece = np.where(at >= 0, piece_of[np.maximum(at, 0)], -1)
+        for k in sorted(lost):
+            own = region_piece == k
+            pixels = np.concatenate(
+                [np.column_stack([rows[own], cols[own]])] + [br.path for br in members.get(k, [])]
+            )
+            path = _longest_path(pixels)
+            if path.shape[0] >= 2:
+                self.branches.append(_Branch(path, [-1, -1], _step_lengths(path)))
 
     def free_fork_tips(self, centroids: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
         """2. A junction left with one branch (e.g. the fork at a blunt cable tip) is an
@@ -706,10 +782,10 @@ class _Graph:
             br.cluster = [find(c) if c >= 0 else -1 for c in br.cluster]
 
 
-def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
+def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray, np.ndarray]:
     """Cut the junctions out of the skeleton and attach the ends of each remaining
-    branch to the crossing region they touch (5 x 5 around); returns the graph and the
-    regions' centroids."""
+    branch to the crossing region they touch (5 x 5 around); returns the graph, the
+    regions' centroids and their labels (1..n, 0 outside)."""
     rows, cols = nonzero_rc(skel)
     fork = _neighbour_counts(skel, rows, cols) >= 3
     cut_radius = int(np.ceil(r)) + 1
@@ -721,7 +797,7 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
     branches: list[_Branch] = []
     paths = _branch_paths(branch_mask)
     if not paths:
-        return _Graph(branches, region_centroids.shape[0]), region_centroids
+        return _Graph(branches, region_centroids.shape[0]), region_centroids, region_labels
     ends = np.concatenate([path[[0, -1]] for path in paths])
     touched = (_touching_labels(region_labels, ends) - 1).tolist()
     for bi, (path, steps) in enumerate(zip(paths, _steps_of_paths(paths), strict=True)):
@@ -738,7 +814,7 @@ def _skeleton_graph(skel: np.ndarray, r: float) -> tuple[_Graph, np.ndarray]:
             if other:
                 end_regions[1] = other - 1
         branches.append(branch)
-    return _Graph(branches, region_centroids.shape[0]), region_centroids
+    return _Graph(branches, region_centroids.shape[0]), region_centroids, region_labels
 
 
 _Pose = tuple[np.ndarray, np.ndarray]  # (point (row, col), unit direction out of the branch)

@@ -95,6 +95,37 @@ def test_spurs_are_pruned():
     assert np.abs(trace.chains[0][:, 1] - 360).max() < 2.5
 
 
+def test_a_short_stub_whose_skeleton_forks_at_both_ends_is_one_chain():
+    # 10 mm of a 6 mm cable seen beyond a box (random_1012): a 24 x 13 px blob whose
+    # skeleton forks at both ends, every branch shorter than a spur; it was dropped
+    mask = np.zeros((100, 100), np.uint8)
+    corners = cv2.boxPoints(((50.0, 50.0), (24.0, 13.0), 30.0))  # (u, v), 30 degrees
+    cv2.fillPoly(mask, [np.round(corners).astype(np.int32)], 1)
+    skel = skeletonize(mask > 0)
+    r = radius_px(mask > 0, skel)
+    trace = trace_skeleton(skel, r)
+    assert len(trace.chains) == 1
+    (chain,) = trace.chains
+    axis = np.array([np.cos(np.deg2rad(30.0)), np.sin(np.deg2rad(30.0))])
+    along = (chain - 50.0) @ axis
+    across = (chain - 50.0) @ np.array([-axis[1], axis[0]])
+    assert np.abs(across).max() < 3.0  # along the blob's axis
+    assert along.min() < -8 and along.max() > 8  # near tip to tip (24 px)
+
+
+def test_a_y_of_spurs_keeps_its_longest_path():
+    # three short strokes from one point: every branch is a spur, the piece is one
+    # short stretch of cable, not nothing
+    c = np.array([300.0, 300.0])
+    arms = [c + np.outer(np.linspace(0, 1, 20), d) for d in ([16, 0], [-9, -9], [-9, 9])]
+    mask = draw(arms, width_px=3)
+    skel = skeletonize(mask)
+    trace = trace_skeleton(skel, 4.0)
+    assert len(trace.chains) == 1
+    (chain,) = trace.chains  # the longest path: out along the long arm and a short one
+    assert chain[:, 0].max() >= 314 and chain[:, 0].min() <= 293
+
+
 def test_empty_skeleton_gives_no_chain():
     assert trace_skeleton(np.zeros((50, 50), bool)).chains == []
 
