@@ -40,7 +40,9 @@ class OrderingParams:
     bend_weight: float = 1.5  # default mode: cost = distance * (1 + w * turn^2)
     join_gap_m: float = 0.03  # default mode: continuing segments closer than this are joined
     max_gap_m: float = 0.30  # ends facing each other up to this far apart form a gap
-    max_gap_angle_rad: float = np.deg2rad(50.0)
+    max_gap_angle_rad: float = np.deg2rad(50.0)  # either end's angle to the chord ...
+    max_gap_end_angle_rad: float = np.deg2rad(85.0)  # ... or up to this on a gentle bend:
+    min_bend_radius_m: float = 0.02  # the arc with the ends' mean angle at least this wide
     gap_angle_weight_m: float = 0.03  # metres of cost per radian of direction mismatch
     direction_span_m: float = 0.02  # arc length over which an end's direction is measured
     min_segment_points: int = 2
@@ -258,6 +260,19 @@ def _end_pairs(
     return cands
 
 
+def _gentle_bend(ai: float, aj: float, dist: float, p: OrderingParams) -> bool:
+    """Whether ends ``dist`` apart at angles ``ai`` and ``aj`` (rad) to their chord may
+    be joined by a bend a cable makes: a circle through both with their mean angle at
+    most ``max_gap_angle_rad`` and a radius of at least ``min_bend_radius_m`` (a cable
+    turning under a box, random_1016: 74 and 58 degrees over 76 mm, a 42 mm radius),
+    neither end beyond ``max_gap_end_angle_rad``. Two tips 18 mm apart at such angles
+    would need a 10 mm bend in plain view: not one cable."""
+    mean = 0.5 * (ai + aj)
+    if mean > p.max_gap_angle_rad or max(ai, aj) > p.max_gap_end_angle_rad:
+        return False
+    return dist >= 2.0 * p.min_bend_radius_m * np.sin(mean)
+
+
 def _pair_cost(
     di: np.ndarray,
     dj: np.ndarray,
@@ -275,7 +290,7 @@ def _pair_cost(
             return None
         return dist + p.gap_angle_weight_m * facing
     ai, aj = _angle(di, chord), _angle(dj, -chord)
-    if ai > p.max_gap_angle_rad or aj > p.max_gap_angle_rad:
+    if max(ai, aj) > p.max_gap_angle_rad and not _gentle_bend(ai, aj, dist, p):
         return None
     return dist + p.gap_angle_weight_m * (ai + aj)
 

@@ -127,6 +127,34 @@ def test_far_apart_segments_are_not_gaps_and_empty_input_is_no_cable():
         detect_endpoints(np.zeros((4, 2)), "paper")
 
 
+def test_a_gap_round_a_gentle_bend_is_linked_a_tight_one_is_not():
+    # a cable bending under a box (random_1016): one end leaves 74 degrees off the
+    # chord, the other 58, 76 mm apart: a bend of 42 mm radius (their mean under 70
+    # degrees, each under 85)
+    p = OrderingParams(max_gap_m=0.30, join_gap_m=0.012, max_gap_angle_rad=np.deg2rad(70.0))
+
+    def piece(end: np.ndarray, out_deg: float) -> np.ndarray:
+        d = np.array([np.cos(np.deg2rad(out_deg)), np.sin(np.deg2rad(out_deg)), 0.0])
+        return end - np.outer(np.linspace(0.04, 0.0, 9), d)  # ends at ``end``, heading d
+
+    a_end, b_end = np.zeros(3), np.array([0.064, 0.040, 0.0])
+    chord = np.rad2deg(np.arctan2(0.040, 0.064))  # 32 degrees
+    a = piece(a_end, chord - 74)
+    b = piece(b_end, 180 + chord + 58)  # b's end, heading out of b
+    o = ordering_from_segments([a, b], "default", p)
+    assert len(o.chains) == 1 and len(o.gaps) == 1
+    assert o.gaps[0].length_m == pytest.approx(np.linalg.norm(b_end - a_end), abs=1e-9)
+    # an end 88 degrees off the chord does not face it, whatever the other does
+    c = piece(b_end, 180 + chord + 40)
+    o = ordering_from_segments([piece(a_end, chord - 88), c], "default", p)
+    assert len(o.chains) == 2 and o.gaps == []
+    # the same angles 18 mm apart would need a 10 mm bend (random_1013: two tips in
+    # plain view): no gap
+    near = b_end * 0.018 / np.linalg.norm(b_end)
+    o = ordering_from_segments([a, piece(near, 180 + chord + 58)], "default", p)
+    assert len(o.chains) == 2 and o.gaps == []
+
+
 def test_default_joins_side_by_side_ends_and_drops_duplicates():
     # a cable seen in two pieces whose ends overlap by 2 mm, 4 mm apart sideways
     # (either side of another cable passing over it), plus three duplicate points
