@@ -716,7 +716,8 @@ class _Graph(_UnionFind):
             if ends:
                 k = int(piece_of[ends[0]])
                 members.setdefault(k, []).append(br)
-                live.update([k] if br.alive else [])
+                if br.alive:
+                    live.add(k)
         lost = set(piece_of.tolist()) - live
         if not lost:
             return
