@@ -114,7 +114,7 @@ class ProjectOnPlane(_CableLeaf):
     """``PlaneProjection`` along ẑ (``pipeline.plane_projection``); always SUCCESS.
 
     ``default``: onto the cable axis (a crossing's lift kept); chains shorter than
-    ``min_chain_length_m`` are dropped.
+    ``min_chain_length_m`` along the plane are dropped.
     """
 
     INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
