@@ -30,6 +30,12 @@ def _index(frame):
     return k
 
 
+# The emulator shares this host: on a loaded machine it answers slower than the rate the
+# driver measured at connect, past the bias timeout derived from it (1 s at the floor).
+# Tests about something else wait longer; the FTDI test keeps the derived timeout.
+BIAS_WAIT_S = 10.0
+
+
 def _wait(pred, timeout=3.0):
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < timeout:
@@ -74,7 +80,7 @@ def test_a_5x5_finger_configured_as_5x5_reads_all_25_taxels_exactly(escaped):
         SUNTouchDriver(emu.path, rows=5, cols=5) as drv,
     ):
         assert drv.link.answer_bytes == drv.link.frame_bytes == 50
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         _wait(lambda: len(drv.frames_since(-1.0)) > 20)
         ks = [_index(f) for f in drv.frames_since(-1.0)]
         assert all(b > a for a, b in zip(ks, ks[1:], strict=False))
@@ -96,7 +102,7 @@ def test_low_latency_link_needs_no_warning_and_reports_the_refused_request(caplo
         SUNTouchDriver(emu.path) as drv,
     ):
         link = drv.link
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         _wait(lambda: drv.stats().frames > 200)
         ks = [_index(f) for f in drv.frames_since(-1.0)]
     assert all(b > a for a, b in zip(ks, ks[1:], strict=False))
@@ -149,7 +155,7 @@ def test_a_finger_slower_than_the_schedule_is_not_counted_as_lost(escaped):
         SUNTouchEmulator(source=_script(3000), timing="finger-500hz") as emu,
         SUNTouchDriver(emu.path, rate_hz=1000.0) as drv,
     ):
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         s = drv.stats()
     assert s.finger_limited > 50  # ~1 slot in 2 while the finger answers at ~500 Hz
     assert s.skipped_polls * 10 < s.finger_limited
@@ -180,7 +186,7 @@ def test_on_answer_pacing_polls_as_soon_as_the_answer_is_in(escaped):
         SUNTouchEmulator(source=_script(3000), timing="jittered") as emu,
         SUNTouchDriver(emu.path, pacing="on-answer") as drv,
     ):
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         _wait(lambda: drv.stats().frames > 300)
         s = drv.stats()
         ks = [_index(f) for f in drv.frames_since(-1.0)]
@@ -232,7 +238,7 @@ def test_answers_in_one_piece_need_no_guard_and_the_first_split_one_raises_it(ca
         SUNTouchDriver(emu.path) as drv,
     ):
         assert drv.link.tail_guard_s == 0.0 and drv.tail_guard_s == 0.0
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         assert drv.stats().split_answers == 0
         emu.timing = timing_mode("chunked")
         with caplog.at_level(logging.WARNING, logger="robot.suntouch.driver"):
@@ -264,7 +270,7 @@ def test_pieces_within_the_derived_deadline_are_joined(escaped):
         SUNTouchDriver(emu.path) as drv,
     ):
         assert drv.link.frame_timeout_s > drv.link.round_trip_s > 0.007
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         _wait(lambda: len(drv.frames_since(-1.0)) > 10)
         ks = [_index(f) for f in drv.frames_since(-1.0)]
     assert all(b > a for a, b in zip(ks, ks[1:], strict=False))
@@ -276,7 +282,7 @@ def test_faults_in_each_mode_never_reach_the_caller(mode, escaped):
         SUNTouchEmulator(source=_script(3000), timing=mode, seed=5) as emu,
         SUNTouchDriver(emu.path, stale_after_s=0.2) as drv,
     ):
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         before = drv.stats()
         for _ in range(3):
             emu.inject_garbage(5)
@@ -300,7 +306,7 @@ def test_bias_noise_is_the_pads_noise_in_the_air():
         SUNTouchEmulator(source=lambda: 2.0 + rng.normal(0.0, 0.004, (6, 2))) as emu,
         SUNTouchDriver(emu.path) as drv,
     ):
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         noise, s = drv.bias_noise_v, drv.stats()
     assert noise.shape == (6, 2)
     np.testing.assert_allclose(noise, 0.004, rtol=0.35)  # 100 samples: std within ~15 %
@@ -328,7 +334,7 @@ def test_a_garbage_prefix_of_whole_pieces_never_shifts_the_frames(pacing, escape
         SUNTouchDriver(emu.path, pacing=pacing, stale_after_s=0.2, tail_guard_s=0.005) as drv,
     ):
         assert drv.link.tail_guard_s == 0.005
-        drv.wait_bias()
+        drv.wait_bias(BIAS_WAIT_S)
         n0 = drv.stats().frames
         for _ in range(3):
             emu.inject_garbage(8)
