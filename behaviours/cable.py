@@ -290,11 +290,16 @@ class SortMerged(_CableLeaf):
 
 
 class FitBSpline(_CableLeaf):
-    """``BSplineInterpolation`` of the sorted merged points → the cable model."""
+    """``BSplineInterpolation`` of the sorted merged points → the cable model; always
+    SUCCESS. ``default``: raised onto ``pipeline.support_floor`` where it would dip into
+    the support (a smoothing spline overshoots where a cable lying on another drops)."""
+
+    INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
 
     def step(self) -> Status:
         c = self.cable
-        c.spline = spline.fit_bspline(c.final_points)
+        floor = pipeline.support_floor(self.get_input("plane"), c.radius_m, self.params.mode)
+        c.spline = spline.fit_bspline(c.final_points, floor=floor)
         self.save("interpolated", c.spline.samples)
         return Status.SUCCESS
 

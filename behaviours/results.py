@@ -38,6 +38,7 @@ def cable_result(c: CableWork) -> dict:
             "knots": np.asarray(s.knots),
             "coefficients": np.asarray(s.coefficients),
             "degree": int(s.degree),
+            **({"floor": s.floor.to_dict()} if s.floor is not None else {}),
         },
         "samples": samples,
         "length_m": length,

@@ -93,7 +93,7 @@ from perception.segmentation import (
 from perception.segmenters import segment
 from perception.skeleton import radius_px, skeleton_pixels, skeletonize
 from perception.skeleton_graph import SkeletonTrace, trace_skeleton
-from perception.spline import CableSpline, fit_bspline
+from perception.spline import CableSpline, Floor, fit_bspline
 
 NO_CABLE = "no cable found"
 
@@ -766,7 +766,7 @@ def run_visual_pipeline(
             cr = cluster_stages(cmask, skel, depth_m, K, pose, plane, radius, p, timer)
         results.append(cr)
         with timer.stage("bspline"):
-            cables.extend(_cables_of(ci, cr, K, pose, p))
+            cables.extend(_cables_of(ci, cr, K, pose, plane, p))
     message = "" if cables else NO_CABLE
     note = seg.obstacle_note() if seg is not None else ""
     if note:
@@ -891,17 +891,33 @@ def centerlines_from_mask(
     return CenterlineResult(inst, groups, mask, timer.ms, "" if len(inst) else NO_CABLE, under)
 
 
+FLOOR_RADII = 0.5  # the spline's floor, in cable radii above the support
+
+
+def support_floor(plane: Plane, radius_m: float, mode: str) -> Floor | None:
+    """``default``: the floor of a cable's spline, ``FLOOR_RADII`` radii above the support.
+    The axis lies one radius up where the cable rests on the support, and the spline
+    wavers about that height by its points' noise (a floor at one radius raised half of
+    cs1's samples); half a radius lets that be and stops an overshoot into the support
+    (random_1020: 1.2 mm under it, where a cable lying on another drops to the support).
+    ``paper``: none, the seed's spline as it comes."""
+    if mode == "paper":
+        return None
+    return Floor(np.asarray(plane.point), np.asarray(plane.normal), FLOOR_RADII * float(radius_m))
+
+
 def _cables_of(
-    ci: int, cr: ClusterResult, K: np.ndarray, pose: np.ndarray, p: VisualParams
+    ci: int, cr: ClusterResult, K: np.ndarray, pose: np.ndarray, plane: Plane, p: VisualParams
 ) -> list[CableResult]:
     o = cr.ordering
+    floor = support_floor(plane, cr.radius_m, p.mode)
     out = []
     for c in range(len(o.chains)):
         pts = o.chain_points(c)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         if length < p.min_cable_length_m:
             continue
-        spline = fit_bspline(pts) if pts.shape[0] >= 2 else None
+        spline = fit_bspline(pts, floor=floor) if pts.shape[0] >= 2 else None
         samples = spline.samples if spline is not None else pts
         e0, e1 = o.chain_endpoints(c)
         ends = o.endpoints[[e0, e1]]

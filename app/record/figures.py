@@ -256,8 +256,11 @@ class RecordData:
 
 
 def sample_spline(spline: dict[str, Any], n: int = 400) -> np.ndarray:
-    """Evaluate a ``{"knots", "coefficients", "degree"}`` B-spline at n parameters (scipy)."""
+    """Evaluate a ``{"knots", "coefficients", "degree"}`` B-spline at n parameters (scipy),
+    raised onto its ``floor`` (``{"point", "normal", "height_m"}``) when it has one."""
     from scipy.interpolate import BSpline
+
+    from perception.spline import Floor
 
     t = np.asarray(spline["knots"], dtype=float)
     c = np.asarray(spline["coefficients"], dtype=float)
@@ -266,7 +269,14 @@ def sample_spline(spline: dict[str, Any], n: int = 400) -> np.ndarray:
         c = c.T  # coefficients stored per axis
     bs = BSpline(t, c, k)
     u = np.linspace(t[k], t[len(t) - k - 1], n)
-    return np.asarray(bs(u), dtype=float).reshape(n, -1)[:, :3]
+    pts = np.asarray(bs(u), dtype=float).reshape(n, -1)[:, :3]
+    f = spline.get("floor")
+    if f is None:
+        return pts
+    floor = Floor(
+        np.asarray(f["point"], float), np.asarray(f["normal"], float), float(f["height_m"])
+    )
+    return floor.raise_to(pts)
 
 
 # -- drawing helpers ------------------------------------------------------
