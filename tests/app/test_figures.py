@@ -147,6 +147,10 @@ def test_spline_evaluation_follows_the_fitted_curve() -> None:
     np.testing.assert_allclose(sample_spline(per_axis, n=400), samples, atol=1e-9)
     # a smoothing spline through 10 mm samples stays within 1 mm of the true curve
     assert centerline_errors(pts, [centerline(n=2401)]).max() < 1e-3
+    # a floor in the record raises what lies under it, as the run's samples were
+    top = float(np.median(pts[:, 2]))
+    floored = dict(spline, floor={"point": [0, 0, top], "normal": [0, 0, 1], "height_m": 0})
+    np.testing.assert_allclose(sample_spline(floored, n=400)[:, 2], np.maximum(pts[:, 2], top))
 
 
 def test_cable_numbering_follows_the_files_and_a_spliced_second_sort_draws(tmp_path) -> None:

@@ -146,6 +146,26 @@ def test_bspline_smooths_noise_and_samples_every_millimetre():
     np.testing.assert_allclose(spl.evaluate([0.0])[0], spl.samples[0], atol=1e-12)
 
 
+def test_bspline_with_a_floor_never_dips_into_the_support():
+    # wherever the fitted curve passes under the floor (here points that sink 1 mm
+    # into the support), it is raised onto it; elsewhere it is the same curve
+    from perception.spline import Floor
+
+    x = np.arange(0.0, 0.2, 0.005)
+    pts = np.column_stack([x, np.zeros_like(x), 0.002 + 0.003 * np.sin(40 * x)])
+    free = fit_bspline(pts)
+    assert free.samples[:, 2].min() < 0.0
+    floor = Floor(np.zeros(3), np.array([0.0, 0, 1]), 0.0015)
+    spl = fit_bspline(pts, floor=floor)
+    assert spl.samples[:, 2].min() == pytest.approx(0.0015)
+    above = free.samples[:, 2] >= 0.0015
+    np.testing.assert_allclose(spl.samples[above], free.samples[above])  # the rest as fitted
+    u = np.linspace(*spl.u_range, 50)
+    assert spl.evaluate(u)[:, 2].min() >= 0.0015 - 1e-12
+    assert spl.to_dict()["floor"] == {"point": [0, 0, 0], "normal": [0, 0, 1], "height_m": 0.0015}
+    assert "floor" not in free.to_dict()
+
+
 def test_bspline_degree_drops_for_few_points_and_fails_clearly_for_one():
     spl = fit_bspline(np.array([[0, 0, 0], [0.1, 0, 0], [0.2, 0.01, 0]]))
     assert spl.degree == 2
