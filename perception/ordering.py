@@ -42,7 +42,7 @@ class OrderingParams:
     max_gap_m: float = 0.30  # ends facing each other up to this far apart form a gap
     max_gap_angle_rad: float = np.deg2rad(50.0)  # either end's angle to the chord ...
     max_gap_end_angle_rad: float = np.deg2rad(85.0)  # ... or up to this on a gentle bend:
-    min_bend_radius_m: float = 0.02  # the arc with the ends' mean angle at least this wide
+    min_bend_radius_m: float | None = None  # the arc at least this wide (None: no bends)
     gap_angle_weight_m: float = 0.03  # metres of cost per radian of direction mismatch
     direction_span_m: float = 0.02  # arc length over which an end's direction is measured
     min_segment_points: int = 2
@@ -266,8 +266,11 @@ def _gentle_bend(ai: float, aj: float, dist: float, p: OrderingParams) -> bool:
     most ``max_gap_angle_rad`` and a radius of at least ``min_bend_radius_m`` (a cable
     turning under a box, random_1016: 74 and 58 degrees over 76 mm, a 42 mm radius),
     neither end beyond ``max_gap_end_angle_rad``. Two tips 18 mm apart at such angles
-    would need a 10 mm bend in plain view: not one cable."""
+    would need a 10 mm bend in plain view: not one cable. Off without a radius (``paper``
+    mode's sort, as the seed has it)."""
     mean = 0.5 * (ai + aj)
+    if p.min_bend_radius_m is None:
+        return False
     if mean > p.max_gap_angle_rad or max(ai, aj) > p.max_gap_end_angle_rad:
         return False
     return dist >= 2.0 * p.min_bend_radius_m * np.sin(mean)

@@ -118,7 +118,11 @@ class VisualParams:
     )
     default_ordering: OrderingParams = field(
         default_factory=lambda: OrderingParams(
-            max_step_m=0.02, join_gap_m=0.012, max_gap_m=0.30, max_gap_angle_rad=np.deg2rad(70.0)
+            max_step_m=0.02,
+            join_gap_m=0.012,
+            max_gap_m=0.30,
+            max_gap_angle_rad=np.deg2rad(70.0),
+            min_bend_radius_m=0.02,
         )
     )
     min_instance_length_radii: float = 6.0  # default mode: shorter chains are dropped

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,6 +11,7 @@ from hypothesis import strategies as st
 
 from perception.cloud import merge_close_points
 from perception.ordering import OrderingParams, detect_endpoints, ordering_from_segments
+from perception.pipeline import VisualParams
 
 
 def smooth_curve(
@@ -131,7 +134,9 @@ def test_a_gap_round_a_gentle_bend_is_linked_a_tight_one_is_not():
     # a cable bending under a box (random_1016): one end leaves 74 degrees off the
     # chord, the other 58, 76 mm apart: a bend of 42 mm radius (their mean under 70
     # degrees, each under 85)
-    p = OrderingParams(max_gap_m=0.30, join_gap_m=0.012, max_gap_angle_rad=np.deg2rad(70.0))
+    p = OrderingParams(
+        max_gap_m=0.30, join_gap_m=0.012, max_gap_angle_rad=np.deg2rad(70.0), min_bend_radius_m=0.02
+    )
 
     def piece(end: np.ndarray, out_deg: float) -> np.ndarray:
         d = np.array([np.cos(np.deg2rad(out_deg)), np.sin(np.deg2rad(out_deg)), 0.0])
@@ -153,6 +158,10 @@ def test_a_gap_round_a_gentle_bend_is_linked_a_tight_one_is_not():
     near = b_end * 0.018 / np.linalg.norm(b_end)
     o = ordering_from_segments([a, piece(near, 180 + chord + 58)], "default", p)
     assert len(o.chains) == 2 and o.gaps == []
+    # without a bend radius (paper mode's sort) the 76 mm bend is not linked either
+    o = ordering_from_segments([a, b], "default", replace(p, min_bend_radius_m=None))
+    assert len(o.chains) == 2 and o.gaps == []
+    assert VisualParams().paper_ordering.min_bend_radius_m is None
 
 
 def test_default_joins_side_by_side_ends_and_drops_duplicates():
