@@ -290,9 +290,11 @@ class SortMerged(_CableLeaf):
 
 
 class FitBSpline(_CableLeaf):
-    """``BSplineInterpolation`` of the sorted merged points → the cable model; always
-    SUCCESS. ``default``: raised onto ``pipeline.support_floor`` where it would dip into
-    the support (a smoothing spline overshoots where a cable lying on another drops)."""
+    """``BSplineInterpolation`` of the sorted merged points → the cable model.
+
+    Always SUCCESS. ``default``: raised onto ``pipeline.support_floor`` where it would dip
+    into the support (a smoothing spline overshoots where a cable lying on another drops).
+    """
 
     INPUT_PORTS: typing.ClassVar = {**CABLE_IN, "plane": PortInformation(Plane)}
 

@@ -39,6 +39,15 @@ class Floor:
             "height_m": float(self.height_m),
         }
 
+    @classmethod
+    def from_dict(cls, d: dict) -> Floor:
+        """The floor :meth:`to_dict` wrote (``result.json``'s ``spline.floor``)."""
+        return cls(
+            np.asarray(d["point"], dtype=np.float64),
+            np.asarray(d["normal"], dtype=np.float64),
+            float(d["height_m"]),
+        )
+
 
 @dataclass(frozen=True)
 class CableSpline:

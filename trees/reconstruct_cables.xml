@@ -106,7 +106,7 @@
       <input_port name="state" type="ExplorationState">Algorithm 2 loop state</input_port>
     </Action>
     <Action ID="FitBSpline">
-      <description>``BSplineInterpolation`` of the sorted merged points → the cable model; always</description>
+      <description>``BSplineInterpolation`` of the sorted merged points → the cable model.</description>
       <input_port name="cable" type="CableWork">the cluster being rebuilt</input_port>
       <input_port name="plane" type="Plane" />
     </Action>

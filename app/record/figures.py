@@ -270,13 +270,8 @@ def sample_spline(spline: dict[str, Any], n: int = 400) -> np.ndarray:
     bs = BSpline(t, c, k)
     u = np.linspace(t[k], t[len(t) - k - 1], n)
     pts = np.asarray(bs(u), dtype=float).reshape(n, -1)[:, :3]
-    f = spline.get("floor")
-    if f is None:
-        return pts
-    floor = Floor(
-        np.asarray(f["point"], float), np.asarray(f["normal"], float), float(f["height_m"])
-    )
-    return floor.raise_to(pts)
+    floor = spline.get("floor")
+    return pts if floor is None else Floor.from_dict(floor).raise_to(pts)
 
 
 # -- drawing helpers ------------------------------------------------------

@@ -163,6 +163,7 @@ def test_bspline_with_a_floor_never_dips_into_the_support():
     u = np.linspace(*spl.u_range, 50)
     assert spl.evaluate(u)[:, 2].min() >= 0.0015 - 1e-12
     assert spl.to_dict()["floor"] == {"point": [0, 0, 0], "normal": [0, 0, 1], "height_m": 0.0015}
+    assert Floor.from_dict(spl.to_dict()["floor"]).height_m == 0.0015
     assert "floor" not in free.to_dict()
 
 
