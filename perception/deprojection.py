@@ -161,6 +161,7 @@ def crossing_lift(
     min_excess_radii: float = 0.5,
     widths: MaskDistance | None = None,
     min_end_run_radii: float = 2.0,
+    cable_half_px: float | None = None,
 ) -> np.ndarray:
     """Extra height (m, one per chain pixel) where the cable passes over a cable.
 
@@ -181,11 +182,16 @@ def crossing_lift(
     pass 8 mm from its tip read high over 20 mm). A raised stretch at a chain end
     is lifted too (a tip lying on another cable, a chain cut where the mask stops on
     top of a crossing) unless it is a connector: ``CONNECTOR_WIDTH_RATIO`` times as
-    wide in the cable's mask (``widths``) as the rest of the chain, or any raised end
-    when no widths are given. Such an end needs only ``min_end_run_radii`` radii of
-    arc, a diameter: no under-pass reads high there, and a chain's end lies short of
-    the cable's tip (random_1023: a 4.3 mm cable's last 18 mm lie on another cable,
-    14 mm of them raised in its chain). Zero where the depth says nothing.
+    wide in the cable's mask (``widths``) as the cable (``cable_half_px``, its
+    half-width along all its chains; else the rest of this chain), or any raised end
+    when no widths are given. The cable's own half-width, not the rest of the chain's:
+    a chain whose raised part runs into glare, or that lies wholly on another cable,
+    has no rest with a width to compare (random_1020: the 26 mm of a cable's tip seen
+    on another cable, its other 12 pixels in glare, stayed 8 mm low). Such an end
+    needs only ``min_end_run_radii`` radii of arc, a diameter: no under-pass reads
+    high there, and a chain's end lies short of the cable's tip (random_1023: a
+    4.3 mm cable's last 18 mm lie on another cable, 14 mm of them raised in its
+    chain). Zero where the depth says nothing.
     """
     px = np.asarray(chain_px, dtype=np.float64).reshape(-1, 2)
     n = len(px)
@@ -214,25 +220,37 @@ def crossing_lift(
         inside = i > 0 and j < n
         run_radii = min_run_radii if inside else min_end_run_radii
         if arc[j - 1] - arc[i] >= run_radii * radius_m and (
-            inside or not _connector(px, i, j, widths, window)
+            inside or not _connector(px, i, j, widths, window, cable_half_px)
         ):
             lift[i:j] = np.clip(excess[i:j], 0.0, MAX_LIFT_RADII * radius_m)
     return lift
 
 
-def _connector(px: np.ndarray, i: int, j: int, widths: MaskDistance | None, min_rest: int) -> bool:
+def _connector(
+    px: np.ndarray,
+    i: int,
+    j: int,
+    widths: MaskDistance | None,
+    min_rest: int,
+    cable_half_px: float | None = None,
+) -> bool:
     """Whether the raised run ``[i, j)`` at an end of the chain ``px`` may be a connector:
-    no widths to tell, fewer than ``min_rest`` chain pixels outside it, or a mask
-    ``CONNECTOR_WIDTH_RATIO`` times as wide there as along the rest of the chain."""
-    rest = np.ones(len(px), dtype=bool)
-    rest[i:j] = False
-    if widths is None or rest.sum() < min_rest:
+    no widths to tell, or a mask ``CONNECTOR_WIDTH_RATIO`` times as wide there as the
+    cable (``cable_half_px``; without it the rest of the chain, and a connector when
+    fewer than ``min_rest`` chain pixels lie outside the run)."""
+    if widths is None:
         return True
     h, w = widths.mask.shape
     u = np.clip(np.rint(px[:, 0]).astype(np.intp), 0, w - 1)
     v = np.clip(np.rint(px[:, 1]).astype(np.intp), 0, h - 1)
     half = widths.at(v, u)
-    return bool(np.median(half[i:j]) > CONNECTOR_WIDTH_RATIO * np.median(half[rest]))
+    if cable_half_px is None:
+        rest = np.ones(len(px), dtype=bool)
+        rest[i:j] = False
+        if rest.sum() < min_rest:
+            return True
+        cable_half_px = float(np.median(half[rest]))
+    return bool(np.median(half[i:j]) > CONNECTOR_WIDTH_RATIO * cable_half_px)
 
 
 def _row_nanmedian(rows: np.ndarray) -> np.ndarray:

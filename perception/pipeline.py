@@ -33,7 +33,7 @@ functions one by one (:func:`support_plane`, :func:`find_clusters`,
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
@@ -534,9 +534,9 @@ def image_to_point_cloud(
     at any viewing angle, while the ray's point at the top's height lies r·tan α
     short of it, 1.4 mm at the support's edge) and, where the pass lies over a
     cable, by the lift the depth shows (:func:`perception.deprojection.crossing_lift`;
-    the cluster's ``mask`` tells a connector from a raised chain end), then raised
-    one radius along ẑ to the cable's top (insensitive to depth noise); chains with
-    fewer than two points are dropped.
+    the cluster's ``mask`` tells a connector, wider than the cable along all its
+    chains, from a raised chain end), then raised one radius along ẑ to the cable's
+    top (insensitive to depth noise); chains with fewer than two points are dropped.
     """
     if p.mode == "paper":
         pix = skeleton_pixels(skel)
@@ -544,10 +544,14 @@ def image_to_point_cloud(
         dep = deproject_pixels(pix, depth, K, pose, plane, use_depth=depth_m is not None)
         return StageCloud(dep.points[np.isfinite(dep.points).all(axis=1)])
     chains = []
+    traced = trace.chains if trace is not None else ()
     widths = MaskDistance(np.asarray(mask, dtype=bool)) if mask is not None else None
-    for chain in trace.chains if trace is not None else ():
+    half_px = _half_width_along(traced, widths) if depth_m is not None else None
+    for chain in traced:
         lift = (
-            crossing_lift(chain, depth_m, K, pose, plane, radius, widths=widths)
+            crossing_lift(
+                chain, depth_m, K, pose, plane, radius, widths=widths, cable_half_px=half_px
+            )
             if depth_m is not None
             else 0.0
         )
@@ -564,6 +568,16 @@ def image_to_point_cloud(
         if len(q) >= 2:
             chains.append(q)
     return StageCloud.of_chains(chains)
+
+
+def _half_width_along(chains: Sequence[np.ndarray], widths: MaskDistance | None) -> float | None:
+    """The cable's half-width (px): the median of the mask's half-width (``widths``)
+    at all its chains' pixels; None without a mask or a chain."""
+    if widths is None or not len(chains):
+        return None
+    px = np.rint(np.concatenate(chains)).astype(np.intp)
+    h, w = widths.mask.shape
+    return float(np.median(widths.at(np.clip(px[:, 1], 0, h - 1), np.clip(px[:, 0], 0, w - 1))))
 
 
 def downsample_stage(cloud: StageCloud, p: VisualParams) -> StageCloud:

@@ -6,8 +6,9 @@ import numpy as np
 
 from perception.deprojection import MAX_LIFT_RADII, crossing_lift
 from perception.mask_distance import MaskDistance
-from perception.pipeline import StageCloud, VisualParams, plane_projection
+from perception.pipeline import StageCloud, VisualParams, image_to_point_cloud, plane_projection
 from perception.plane import Plane
+from perception.skeleton_graph import SkeletonTrace
 
 R = 0.003  # cable radius
 H = 0.5  # camera height over the plane
@@ -177,3 +178,35 @@ def test_a_thick_cable_follows_a_thin_one_up_over_its_crossings():
     right = seen & (np.abs(truth[:, 2] - models[k][i, 2]) < 2.5e-3)
     assert all(right[p].sum() == seen[p].sum() > 0 for p in passes)  # each pass followed
     assert right.sum() / seen.sum() >= 0.98  # 0.75 before
+
+
+def test_a_chain_lying_wholly_on_another_cable_is_lifted_by_the_cables_own_width():
+    # a cable (5.4 px half-width) along row 240, columns 100-300, whose second chain
+    # (columns 340-400, 33 mm) lies on another cable: raised by a diameter where the
+    # depth reads, its first 14 pixels in glare (no depth, a thinner mask). That chain
+    # has no rest with a width of its own to compare with: the cable's half-width
+    # along both chains tells it from a connector
+    u1, u2 = np.arange(100, 301), np.arange(340, 401)
+    f, first = frame_with([], u=np.r_[u1, u2])
+    depth = f[0]
+    depth[240, 354:401] = H - 4 * R  # the top of the part on the other cable
+    depth[240, 340:354] = 0.0  # glare: no depth
+    mask = np.zeros((480, 640), dtype=bool)
+    mask[235:246, 100:301] = True
+    mask[235:246, 354:401] = True
+    mask[239:242, 340:354] = True  # the glare's washed-out edge: a thinner mask
+    chains = [first[: len(u1)].astype(float), first[len(u1) :].astype(float)]
+    trace = SkeletonTrace(chains, [np.zeros(len(c), bool) for c in chains])
+    cloud = image_to_point_cloud(mask, trace, depth, *f[1:], PLANE, R, VisualParams(), mask)
+    flat, raised = cloud.chains
+    assert np.allclose(flat[:, 2], 2 * R, atol=2e-4)  # the top, 2 r above the support
+    on_other = raised[14:-4]  # where the depth reads the raised top (window ends aside)
+    assert np.allclose(on_other[:, 2], 4 * R, atol=2e-4)
+    # without the cable's width the chain's own glare end was the reference: no lift
+    w = MaskDistance(mask)
+    assert np.all(crossing_lift(chains[1], *f, PLANE, R, widths=w) == 0)
+    # a connector, 1.6 times as wide as the cable, is still left alone
+    wide = mask.copy()
+    wide[231:250, 354:401] = True
+    cloud = image_to_point_cloud(wide, trace, depth, *f[1:], PLANE, R, VisualParams(), wide)
+    assert np.allclose(cloud.chains[1][:, 2], 2 * R, atol=2e-4)
