@@ -189,6 +189,8 @@ class ClassicalSegmenter:
             cv2.morphologyEx(support.view(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
         )
         support &= not_cable & silhouette
+        # the heights are read no more: NaN where there is no depth, in place (no copy)
+        np.copyto(height, np.float32(np.nan), where=no_depth)
         return SegmentationResult(
             support_mask=support,
             cable_mask=cable,
@@ -196,7 +198,7 @@ class ClassicalSegmenter:
             labels=[],
             extra={
                 "plane_camera": plane,
-                "height_m": _filled(height, valid_f, np.nan),
+                "height_m": height,
                 "height_threshold_m": h_thr,
                 "delta_e_threshold": c_thr,
                 "depth_sigma_m": sigma,
