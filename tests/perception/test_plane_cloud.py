@@ -17,7 +17,7 @@ from perception.deprojection import (
     deproject_pixels,
     pixel_rays,
 )
-from perception.plane import Plane, fit_plane
+from perception.plane import Plane, _right_singular_vectors, fit_plane
 
 K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
 
@@ -85,6 +85,20 @@ def test_fit_plane_skips_non_finite_points_and_indexes_the_given_ones():
     wide[:, ::2] = pts
     strided = fit_plane(wide[:, ::2], 0.003)  # the same points as a view, not contiguous
     assert np.array_equal(strided.normal, fit_plane(pts, 0.003).normal)
+
+
+def test_right_singular_vectors_are_numpys_svd_bit_for_bit():
+    # the normal's SVD by way of the QR's R gives numpy's own V, to the last bit, at any
+    # row count (fewer than 5 rows: the plain SVD) and spread
+    rng = np.random.default_rng(3)
+    for n in [3, 4, 5, 6, 9, 50, 3600, 33000]:
+        for _ in range(5):
+            x = rng.normal(size=(n, 3)) * rng.uniform(1e-4, 1.0, size=3)
+            x = x @ np.linalg.qr(rng.normal(size=(3, 3)))[0]
+            a = x - x.mean(axis=0)
+            assert np.array_equal(
+                _right_singular_vectors(a), np.linalg.svd(a, full_matrices=False)[2]
+            )
 
 
 def test_fit_plane_rejects_bad_shapes():
