@@ -399,6 +399,23 @@ class DefaultPolicy(ExplorationPolicy):
                 st.history = [q + d for q in st.history]
                 st.last_point = st.last_point + d
         st.crossing.ref_height = st.contact_height
+        if st.contact_height is not None and self.uses("crossing_step"):
+            # the pad's stop on the cable lying flat: less the lift the camera saw there (a
+            # probe on a pass over another cable read 4 mm high, and a walk rising onto
+            # a crossing under a sheet later felt itself 0.7 mm "raised" only)
+            st.crossing.ref_height -= self._seen_lift(st)
+
+    @staticmethod
+    def _seen_lift(st: ExplorationState) -> float:
+        """How far (m) above its axis height (the plane + r) the seen cable lies at the
+        registration probe: the visual point nearest the probe, 0 where it lies lower."""
+        seen = np.asarray(st.task.history, dtype=float).reshape(-1, 3)
+        if st.target_point is None or not len(seen):
+            return 0.0
+        z = st.plane.normal
+        near = int(np.argmin(geo.squared_distances_in_plane(seen, st.target_point, z)))
+        axis = float((seen[near] - st.plane.point) @ z)
+        return max(0.0, axis - st.task.cable.radius_m)
 
     def suspects_crossing(self, st):
         p = self.params

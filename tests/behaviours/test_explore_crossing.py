@@ -108,3 +108,25 @@ def test_raise_is_the_pad_stop_above_the_one_on_the_seen_cable():
     st.crossing.ref_height = 0.008
     assert math.isclose(st.contact_raise, 0.005)  # 5 mm higher: over the other branch
     assert st.contact_raise > ExplorationParams().crossing_min_raise_m
+
+
+def test_a_probe_where_the_camera_saw_the_cable_raised_refers_to_it_lying_flat():
+    # the seen cable (r = 4 mm, axis 4 mm up) passes over another cable at x = 10 mm: its
+    # visual point there is 5 mm higher. A probe there stops 5 mm higher than on the cable
+    # lying flat: the walk's reference is that flat stop, so a later stop as high as the
+    # probe's reads raised (the walk rising onto a crossing), not level
+    st = _state([[0.0, 0.0, 0.004], [0.01, 0.0, 0.009], [0.02, 0.0, 0.004]])
+    st.target_point = np.array([0.0101, 0.0, 0.0])  # the probe, on the plane under the pass
+    st.contact_pose = np.eye(4)
+    st.contact_pose[2, 3] = 0.0115  # the pad stopped 2.5 mm into a top 14 mm up
+    DefaultPolicy(ExplorationParams()).after_probe(st, np.array([0.0101, 0.0, 0.013]))
+    assert math.isclose(st.crossing.ref_height, 0.0065)
+    assert st.contact_raise > ExplorationParams().crossing_min_raise_m
+    flat = _state([[0.0, 0.0, 0.004], [0.01, 0.0, 0.004], [0.02, 0.0, 0.004]])
+    flat.target_point, flat.contact_pose = st.target_point, st.contact_pose
+    DefaultPolicy(ExplorationParams()).after_probe(flat, np.array([0.0101, 0.0, 0.008]))
+    assert math.isclose(flat.crossing.ref_height, 0.0115)  # seen flat: the stop itself
+    off = DefaultPolicy(ExplorationParams(disabled_ideas=("crossing_step",)))
+    st.crossing.ref_height = None
+    off.after_probe(st, np.array([0.0101, 0.0, 0.013]))
+    assert math.isclose(st.crossing.ref_height, 0.0115)
