@@ -37,7 +37,7 @@ exploration:
   crossing_max_steps: 3            # crossing_step: steps in a row over one crossing at most
   crossing_max_turn_deg: 60        # crossing_step: a felt point turning more = the other branch
   crossing_min_balance: 0.1        # crossing_step: column balance below this = a corner clip
-  crossing_min_raise_m: 0.003      # crossing_step: a stop this much higher = the raised branch
+  crossing_min_raise_m: 0.003      # crossing_step: over the flat cable's stop (the probe's less the lift seen) = raised
   other_cable_near_radii: 0.5      # other_cable: felt within this of another's seen body = it
   clearance_radius_m: 0.013        # visual_clearance: the pad face's half-length + 1 mm
   clearance_margin_m: 0.002        # visual_clearance: kept over what the camera sees standing
