@@ -8,6 +8,7 @@ much higher than usual a cable's pass lies where it crosses over a cable.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -161,7 +162,7 @@ def crossing_lift(
     min_excess_radii: float = 0.5,
     widths: MaskDistance | None = None,
     min_end_run_radii: float = 2.0,
-    cable_half_px: float | None = None,
+    cable_half_px: float | Callable[[], float | None] | None = None,
 ) -> np.ndarray:
     """Extra height (m, one per chain pixel) where the cable passes over a cable.
 
@@ -183,7 +184,8 @@ def crossing_lift(
     is lifted too (a tip lying on another cable, a chain cut where the mask stops on
     top of a crossing) unless it is a connector: ``CONNECTOR_WIDTH_RATIO`` times as
     wide in the cable's mask (``widths``) as the cable (``cable_half_px``, its
-    half-width along all its chains; else the rest of this chain), or any raised end
+    half-width along all its chains, or a function giving it, called only when a raised
+    end needs it; else the rest of this chain), or any raised end
     when no widths are given. The cable's own half-width, not the rest of the chain's:
     a chain whose raised part runs into glare, or that lies wholly on another cable,
     has no rest with a width to compare (random_1020: the 26 mm of a cable's tip seen
@@ -232,7 +234,7 @@ def _connector(
     j: int,
     widths: MaskDistance | None,
     min_rest: int,
-    cable_half_px: float | None = None,
+    cable_half_px: float | Callable[[], float | None] | None = None,
 ) -> bool:
     """Whether the raised run ``[i, j)`` at an end of the chain ``px`` may be a connector:
     no widths to tell, or a mask ``CONNECTOR_WIDTH_RATIO`` times as wide there as the
@@ -244,6 +246,8 @@ def _connector(
     u = np.clip(np.rint(px[:, 0]).astype(np.intp), 0, w - 1)
     v = np.clip(np.rint(px[:, 1]).astype(np.intp), 0, h - 1)
     half = widths.at(v, u)
+    if callable(cable_half_px):
+        cable_half_px = cable_half_px()
     if cable_half_px is None:
         rest = np.ones(len(px), dtype=bool)
         rest[i:j] = False

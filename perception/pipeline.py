@@ -32,6 +32,7 @@ functions one by one (:func:`support_plane`, :func:`find_clusters`,
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -546,7 +547,8 @@ def image_to_point_cloud(
     chains = []
     traced = trace.chains if trace is not None else ()
     widths = MaskDistance(np.asarray(mask, dtype=bool)) if mask is not None else None
-    half_px = _half_width_along(traced, widths) if depth_m is not None else None
+    # the cable's half-width, worked out once and only if a raised chain end needs it
+    half_px = functools.cache(lambda: _half_width_along(traced, widths))
     for chain in traced:
         lift = (
             crossing_lift(
