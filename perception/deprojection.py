@@ -242,10 +242,7 @@ def _connector(
     fewer than ``min_rest`` chain pixels lie outside the run)."""
     if widths is None:
         return True
-    h, w = widths.mask.shape
-    u = np.clip(np.rint(px[:, 0]).astype(np.intp), 0, w - 1)
-    v = np.clip(np.rint(px[:, 1]).astype(np.intp), 0, h - 1)
-    half = widths.at(v, u)
+    half = widths.along(px)
     if callable(cable_half_px):
         cable_half_px = cable_half_px()
     if cable_half_px is None:

@@ -80,6 +80,13 @@ class MaskDistance:
         out[inside] = dist[r[inside], c[inside]]
         return out
 
+    def along(self, px: np.ndarray) -> np.ndarray:
+        """The distance at the pixels nearest the points ``px`` ((N, 2) float ``(u, v)``,
+        a chain's), rounded and clipped into the image."""
+        h, w = self.mask.shape
+        q = np.rint(np.asarray(px, dtype=np.float64).reshape(-1, 2)).astype(np.intp)
+        return self.at(np.clip(q[:, 1], 0, h - 1), np.clip(q[:, 0], 0, w - 1))
+
     def windowed(self, v: np.ndarray, u: np.ndarray, pad: int) -> np.ndarray:
         """What :func:`window_distance` gives at pixels (v, u) with margin ``pad``:
         the distance itself where it is at most ``pad``, the window's own transform

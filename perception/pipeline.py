@@ -577,9 +577,7 @@ def _half_width_along(chains: Sequence[np.ndarray], widths: MaskDistance | None)
     at all its chains' pixels; None without a mask or a chain."""
     if widths is None or not len(chains):
         return None
-    px = np.rint(np.concatenate(chains)).astype(np.intp)
-    h, w = widths.mask.shape
-    return float(np.median(widths.at(np.clip(px[:, 1], 0, h - 1), np.clip(px[:, 0], 0, w - 1))))
+    return float(np.median(widths.along(np.concatenate(chains))))
 
 
 def downsample_stage(cloud: StageCloud, p: VisualParams) -> StageCloud:

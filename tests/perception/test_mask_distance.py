@@ -58,3 +58,14 @@ def test_bad_masks_and_empty_queries() -> None:
     empty = MaskDistance(np.zeros((5, 6), bool))
     assert np.array_equal(empty.at(np.array([0, 4]), np.array([5, 0])), [0.0, 0.0])
     assert empty.windowed(np.zeros(0, int), np.zeros(0, int), 3).size == 0
+
+
+def test_along_reads_the_nearest_pixels_of_a_chain_clipped_into_the_image() -> None:
+    mask = np.zeros((20, 30), dtype=bool)
+    mask[5:16, :] = True  # a band 11 px wide along the rows, through both image edges
+    d = MaskDistance(mask)
+    chain = np.array([[15.4, 10.4], [15.6, 10.6], [-2.0, 10.0], [40.0, 5.2]])  # (u, v)
+    expected = d.at(np.array([10, 11, 10, 5]), np.array([15, 16, 0, 29]))
+    assert np.array_equal(d.along(chain), expected)
+    # the band's middle row, the row next to it, and two points off the image's sides
+    assert expected.tolist() == [6.0, 5.0, 1.0, 1.0]
