@@ -132,7 +132,7 @@ class Exploration(_Strict):
     clearance_margin_m: Annotated[float, Field(gt=0.0, le=0.1)] = 0.002
     arrival_cone_deg: Annotated[float, Field(gt=0.0, le=180.0)] = 60.0
     join_exclude_d_min: Annotated[float, Field(gt=0.0, le=20.0)] = 3.0
-    # splice_order: a visual end facing a gap cut back to its registration probe
+    # splice_order: a visual end facing a gap a walk felt into cut back to its registration probe
     # (perception/splicing.py SpliceTolerances)
     splice_probe_near_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.005
     splice_probe_back_m: Annotated[float, Field(gt=0.0, le=0.2)] = 0.04

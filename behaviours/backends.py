@@ -184,7 +184,7 @@ class ExplorationParams:
     clearance_margin_m: float = 0.002  # visual_clearance: kept over what the camera sees standing
     arrival_cone: float = math.radians(60.0)  # directed_stop: arriving = within this of inward
     join_exclude_d_min: float = 3.0  # join_stop: own segment this many d_min from the start
-    # splice_order: a visual end facing a gap cut back to its registration probe (metres)
+    # splice_order: a visual end facing a gap a walk felt into cut back to its probe (metres)
     splice_probe_near_m: float = SpliceTolerances.probe_near_m  # the probe this near its segment
     splice_probe_back_m: float = SpliceTolerances.probe_back_m  # and this much arc before the end
     splice_min_gap_m: float = SpliceTolerances.min_gap_m  # seen points this near the felt dropped

@@ -489,8 +489,9 @@ class DefaultPolicy(ExplorationPolicy):
         return self.uses("touch_registration")
 
     def splice(self, cable):
-        """The walks' topology, each visual end facing a gap cut back to its registration
-        probe (``exploration.splice_*_m``); None when that is not one open chain."""
+        """The walks' topology, each visual end facing a gap that a walk felt its way into
+        cut back to its registration probe (``exploration.splice_*_m``), one nothing was
+        felt past less its endpoint only; None when that is not one open chain."""
         if not self.uses("splice_order"):
             return None
         return splice_walks(cable, bridge=True, tolerances=self.params.splice_tolerances)

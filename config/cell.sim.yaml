@@ -43,7 +43,8 @@ exploration:
   clearance_margin_m: 0.002        # visual_clearance: kept over what the camera sees standing
   arrival_cone_deg: 60             # directed_stop: arriving into an endpoint = within this
   join_exclude_d_min: 3.0          # join_stop: the start's own segment within 3 d_min ignored
-  # splice_order: a visual end facing a gap is cut back to its registration probe's felt point
+  # splice_order: a visual end facing a gap a walk felt into is cut back to its registration
+  # probe's felt point (one nothing was felt past loses only its endpoint)
   splice_probe_near_m: 0.005       # the probe's seen point this near the end's own segment
   splice_probe_back_m: 0.04        # and at most this much arc before the endpoint
   splice_min_gap_m: 0.002          # kept seen points this near the felt point are dropped

@@ -8,8 +8,9 @@ endpoint, through felt points, to another endpoint or a true end). Pure numpy:
 * :func:`splice_walks` -- walk the graph from an end: one ordered chain through
   every segment (the topology the touches established), or None.
 * :func:`felt_at_endpoints`, :func:`trim_end`, :func:`cut_at` -- a visual end
-  facing a gap cut back to where a registration probe felt the cable, within the
-  :class:`SpliceTolerances` (the ``exploration.splice_*_m`` configuration keys).
+  facing a gap that a walk felt its way into cut back to where a registration probe
+  felt the cable, within the :class:`SpliceTolerances` (the ``exploration.splice_*_m``
+  configuration keys); one nothing was felt past loses only its endpoint.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ __all__ = [
 
 @dataclass(frozen=True)
 class SpliceTolerances:
-    """How far a visual end facing a gap may be cut back to its registration probe (metres).
+    """How far a visual end facing a gap, where a walk felt its way on, may be cut back to
+    its registration probe (metres).
 
     ``probe_near_m``, ``probe_back_m``: a probe belongs to the endpoint whose own
     segment passes within ``probe_near_m`` of the probe's seen point no more than
@@ -242,16 +244,19 @@ def trim_end(
     """``chain`` (ending at a visual endpoint that faces a gap) with its end trimmed.
 
     The visual chain bends where an occluder cuts the cable (the skeleton of
-    an obliquely cut end) and the spline would follow that bend. With the
-    felt point of the endpoint's registration probe (where the cable really
-    is) the chain is cut back to it (:func:`cut_at`, within ``tolerances``); else, when a walk felt
-    its way across the gap from there (``walked``), the endpoint itself is
-    dropped (the walk's points take over); else the chain is unchanged.
-    Chains of 3 points or fewer are not shortened.
+    an obliquely cut end) and the spline would follow that bend. Where a walk
+    felt its way on into the gap from there (``walked``), its felt points take
+    over: the chain is cut back to the felt point of the endpoint's registration
+    probe (:func:`cut_at`, within ``tolerances``), or without one the endpoint
+    itself is dropped. Where nothing was felt past the probe, the seen points up
+    to the gap are all that tells the cable's course there (a 25 mm cut handed
+    them to the spline's bridge, which cut the corner of a cable turning under a
+    box): only the endpoint is dropped. Without a probe or a walk the chain is
+    unchanged. Chains of 3 points or fewer are not shortened.
     """
     chain = np.asarray(chain, dtype=float).reshape(-1, 3)
     if len(chain) <= 3:
         return chain
-    if felt is not None:
+    if felt is not None and walked:
         return cut_at(chain, np.asarray(felt, dtype=float).reshape(3), tolerances)
-    return chain[:-1] if walked else chain
+    return chain[:-1] if walked or felt is not None else chain

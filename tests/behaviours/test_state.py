@@ -132,33 +132,46 @@ def test_splice_refuses_a_graph_that_is_not_one_chain():
     assert splice_walks(c) is None
 
 
-def test_a_visual_end_is_cut_back_to_its_felt_point_or_dropped_after_a_walk():
+def test_a_visual_end_is_cut_back_to_its_felt_point_after_a_walk_else_loses_its_endpoint():
     head = line(0.0, 0.05)
     head[-2:, 1] += 0.004  # the skeleton bends where the occluder cuts the cable
     felt = np.array([0.04, 0.0005, 0.0])
-    h = trim_end(head, felt)
+    h = trim_end(head, felt, walked=True)  # a walk felt its way on: its points take over
     assert np.allclose(h[-1], felt) and np.all(np.abs(h[:, 1]) < 0.001)
+    # nothing felt past the probe: the seen points up to the gap stay, the bent end goes
+    assert np.allclose(trim_end(head, felt), head[:-1])
     assert np.allclose(trim_end(head, None), head)
     assert np.allclose(trim_end(head, None, walked=True), head[:-1])
     far = np.array([0.04, 0.02, 0.0])  # a probe that felt something else: ignored
-    assert np.allclose(trim_end(head, far), head)
+    assert np.allclose(trim_end(head, far, walked=True), head)
+    assert np.allclose(trim_end(head[:3], felt, walked=True), head[:3])
     assert np.allclose(trim_end(head[:3], felt), head[:3])
 
 
-def test_splice_trims_a_bare_gap_to_the_registration_probes():
-    c, o = two_segment_cable()
-    endpoint_tasks(c, o)
-    a, b = o.gaps[0].endpoints
-    xa, xb = sorted([o.endpoints[a][0], o.endpoints[b][0]])
-    c.registration_pairs = [
-        (np.array([xa - 0.012, 0, 0]), np.array([xa - 0.012, 0.0003, 0]), np.array([1.0, 0, 0])),
-        (np.array([xb + 0.012, 0, 0]), np.array([xb + 0.012, 0.0003, 0]), np.array([-1.0, 0, 0])),
-    ]
+def test_splice_keeps_the_seen_ends_of_a_gap_nothing_was_felt_in():
+    c, o = _gap_cable_with_probes()
     plain, trimmed = splice_walks(c), splice_walks(c, bridge=True)
-    assert len(trimmed) == len(plain) - 4
+    assert len(trimmed) == len(plain) - 2  # only the two endpoints at the gap dropped
     x = trimmed[:, 0]
     assert np.all(np.diff(x) > 0) or np.all(np.diff(x) < 0)
+    assert np.max(np.abs(trimmed[:, 1])) == 0.0  # no felt point spliced in
+    assert np.isclose(np.min(np.abs(x - 0.07)), 0.025)  # seen up to 45 and from 95 mm
+
+
+def test_splice_cuts_the_seen_end_a_walk_felt_its_way_on_from_back_to_the_probe():
+    c, o = _gap_cable_with_probes()
+    a, b = o.gaps[0].endpoints
+    ea, eb = o.endpoints[a], o.endpoints[b]
+    into_a = ea + 0.4 * (eb - ea)  # a walk from a felt the cable 16 mm into the gap
+    c.walks, c.true_ends = [(a, None, [into_a])], {a}
+    plain, trimmed = splice_walks(c), splice_walks(c, bridge=True)
+    # a's end cut back to its probe (the seen points at 40, 45 and 50 mm for the felt one);
+    # b's, where nothing was felt, loses only its endpoint
+    assert len(trimmed) == len(plain) - 3
     assert np.isclose(np.max(np.abs(trimmed[:, 1])), 0.0003)
+    felt_a = c.registration_pairs[0][1] if ea[0] < eb[0] else c.registration_pairs[1][1]
+    assert np.any(np.all(np.isclose(trimmed, felt_a), axis=1))
+    assert np.any(np.all(np.isclose(trimmed, into_a), axis=1))
 
 
 def _gap_cable_with_probes(across_m=0.0003):
@@ -178,12 +191,13 @@ def test_the_tolerances_decide_where_a_visual_end_is_cut():
     head = line(0.0, 0.05)  # 11 points 5 mm apart
     head[-2:, 1] += 0.004  # the bend where the occluder cuts the cable
     felt = np.array([0.04, 0.0005, 0.0])  # 0.5 mm from the seen point at x = 40 mm
-    cut = trim_end(head, felt)
+    cut = trim_end(head, felt, walked=True)
     assert len(cut) == 9 and np.allclose(cut[-1], felt)  # x = 0 .. 35 mm, then the felt point
-    assert np.allclose(trim_end(head, felt, tolerances=SpliceTolerances(max_off_m=0.0004)), head)
+    tight = SpliceTolerances(max_off_m=0.0004)
+    assert np.allclose(trim_end(head, felt, True, tight), head)
     # only the last 5 mm of arc searched: the bent points are 6.1 mm off, farther than 6 mm
-    assert np.allclose(trim_end(head, felt, tolerances=SpliceTolerances(window_m=0.005)), head)
-    wider = trim_end(head, felt, tolerances=SpliceTolerances(min_gap_m=0.006))
+    assert np.allclose(trim_end(head, felt, True, SpliceTolerances(window_m=0.005)), head)
+    wider = trim_end(head, felt, True, SpliceTolerances(min_gap_m=0.006))
     assert len(wider) == 8 and np.isclose(wider[-2, 0], 0.03)  # x = 35 mm is 5.02 mm away
 
 
@@ -207,7 +221,12 @@ def test_splice_tolerances_refuse_what_is_not_a_length(bad):
 
 
 def test_the_policy_splices_with_the_configured_tolerances_and_paper_resorts():
-    c, _ = _gap_cable_with_probes()
+    c, o = _gap_cable_with_probes()
+    a, b = o.gaps[0].endpoints
+    ea, eb = o.endpoints[a], o.endpoints[b]
+    # walks from both sides felt the cable in the gap (10 mm in) and stopped
+    c.walks = [(a, None, [ea + 0.25 * (eb - ea)]), (b, None, [eb + 0.25 * (ea - eb)])]
+    c.true_ends = {a, b}
     plain = splice_walks(c)
     assert len(policy_for(ExplorationParams()).splice(c)) == len(plain) - 4  # both ends cut
     # the felt points are 2.0 mm from the nearest seen point: within 1 mm nothing is cut
