@@ -248,11 +248,10 @@ def trim_end(
     felt its way on into the gap from there (``walked``), its felt points take
     over: the chain is cut back to the felt point of the endpoint's registration
     probe (:func:`cut_at`, within ``tolerances``), or without one the endpoint
-    itself is dropped. Where nothing was felt past the probe, the seen points up
-    to the gap are all that tells the cable's course there (a 25 mm cut handed
-    them to the spline's bridge, which cut the corner of a cable turning under a
-    box): only the endpoint is dropped. Without a probe or a walk the chain is
-    unchanged. Chains of 3 points or fewer are not shortened.
+    itself is dropped. Where nothing was felt past the probe (a walk sets out from
+    the endpoint, not the probe), the seen points up to the gap are all that tells
+    the cable's course there: only the endpoint is dropped. Without a probe or a
+    walk the chain is unchanged. Chains of 3 points or fewer are not shortened.
     """
     chain = np.asarray(chain, dtype=float).reshape(-1, 3)
     if len(chain) <= 3:
